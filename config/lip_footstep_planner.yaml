@@ -1,0 +1,3 @@
+# Parameters of the lip_footstep_planner node(s). Loaded with --params-file by the launcher.
+/**:
+  ros__parameters: {}

@@ -1,0 +1,1 @@
+"""Shared pieces of the MIT Humanoid walking stack: contract, robot configuration, launcher."""

@@ -1,0 +1,149 @@
+"""The node graph description (config/graph.yaml), parsed and validated.
+
+Used by the launcher here and by launch/graph.launch.py on a stock ROS install, so the
+graph is described once.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from humanoid_common.paths import config_dir
+
+BRIDGES = ("sim", "can")
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One process of the graph."""
+
+    name: str
+    package: str
+    executable: str
+    params: tuple[Path, ...] = ()
+    remaps: tuple[tuple[str, str], ...] = ()
+    arguments: tuple[str, ...] = ()
+    parameters: dict[str, object] = field(default_factory=dict)
+    # A node that may finish (e.g. a scripted driver); its exit status ends the graph.
+    finishes_graph: bool = False
+
+    def ros_args(self, namespace: str = "", use_sim_time: bool = False) -> list[str]:
+        """Command-line arguments the way `ros2 run` passes them."""
+        args = [*self.arguments, "--ros-args", "-r", f"__node:={self.name}"]
+        if namespace:
+            args += ["-r", f"__ns:={namespace}"]
+        for path in self.params:
+            args += ["--params-file", str(path)]
+        for key, value in self.parameters.items():
+            args += ["-p", f"{key}:={_param_literal(value)}"]
+        if use_sim_time:
+            args += ["-p", "use_sim_time:=true"]
+        for src, dst in self.remaps:
+            args += ["-r", f"{src}:={dst}"]
+        return args
+
+
+def _param_literal(value: object) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return str(value)
+
+
+@dataclass(frozen=True)
+class Graph:
+    nodes: tuple[NodeSpec, ...]
+    use_sim_time: bool
+    namespace: str
+
+
+class GraphError(ValueError):
+    """A graph file that cannot be launched; the message names the entry."""
+
+
+def load_graph(
+    path: Path | None = None,
+    bridge: str | None = None,
+    overrides: dict[str, dict[str, object]] | None = None,
+) -> Graph:
+    """Parse graph.yaml, keep the nodes for the chosen bridge, attach parameter overrides.
+
+    overrides maps a node name to extra parameters (``-p``), e.g. from the command line.
+    """
+    path = path or config_dir() / "graph.yaml"
+    with open(path, encoding="utf-8") as f:
+        raw = yaml.safe_load(f) or {}
+    bridge = bridge or raw.get("bridge", "sim")
+    if bridge not in BRIDGES:
+        raise GraphError(f"{path}: bridge {bridge!r} is not one of {BRIDGES}")
+    overrides = overrides or {}
+    nodes = []
+    for i, entry in enumerate(raw.get("nodes", [])):
+        where = f"{path}: nodes[{i}]"
+        for key in ("name", "package", "executable"):
+            if key not in entry:
+                raise GraphError(f"{where}: missing {key!r}")
+        if entry.get("bridge") not in (None, bridge):
+            continue
+        params = tuple(_resolve_param_file(path, p, where) for p in entry.get("params", []))
+        nodes.append(
+            NodeSpec(
+                name=entry["name"],
+                package=entry["package"],
+                executable=entry["executable"],
+                params=params,
+                remaps=tuple((str(k), str(v)) for k, v in (entry.get("remaps") or {}).items()),
+                arguments=tuple(str(a) for a in entry.get("arguments", [])),
+                parameters={**(entry.get("parameters") or {}), **overrides.get(entry["name"], {})},
+                finishes_graph=bool(entry.get("finishes_graph", False)),
+            )
+        )
+    unknown = set(overrides) - {n.name for n in nodes}
+    if unknown:
+        raise GraphError(f"{path}: parameter override for unknown node(s) {sorted(unknown)}")
+    names = [n.name for n in nodes]
+    if len(set(names)) != len(names):
+        raise GraphError(f"{path}: duplicate node names in {names}")
+    return Graph(
+        nodes=tuple(nodes),
+        use_sim_time=bool(raw.get("use_sim_time", False)),
+        namespace=str(raw.get("namespace", "")),
+    )
+
+
+def _resolve_param_file(graph_path: Path, name: str, where: str) -> Path:
+    candidate = Path(name)
+    if not candidate.is_absolute():
+        candidate = graph_path.parent / name
+    if not candidate.is_file():
+        raise GraphError(f"{where}: parameter file {name!r} not found at {candidate}")
+    return candidate
+
+
+def find_executable(package: str, executable: str) -> Path:
+    """Resolve lib/<package>/<executable> through the ament index, as `ros2 run` does."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+    try:
+        prefix = Path(get_package_prefix(package))
+    except PackageNotFoundError as err:
+        prefixes = os.environ.get("AMENT_PREFIX_PATH", "")
+        raise GraphError(f"package {package!r} not found in the ament index (AMENT_PREFIX_PATH={prefixes!r})") from err
+    path = prefix / "lib" / package / executable
+    if not (path.is_file() and os.access(path, os.X_OK)):
+        raise GraphError(f"package {package!r} has no executable {executable!r} (looked for {path})")
+    return path
+
+
+def validate_executables(graph: Graph) -> dict[str, Path]:
+    """Resolve every node's executable before anything starts; GraphError names the entry."""
+    resolved = {}
+    for node in graph.nodes:
+        try:
+            resolved[node.name] = find_executable(node.package, node.executable)
+        except GraphError as err:
+            raise GraphError(f"graph node {node.name!r}: {err}") from err
+    return resolved

@@ -1,0 +1,119 @@
+"""ROS side of the contract: QoS profiles, message classes, name-mapped conversions, diagnostics.
+
+Nodes import this; pure cores never do.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+from collections.abc import Sequence
+from typing import Any, ClassVar
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from humanoid_common import contract
+
+QOS_PROFILES: dict[str, QoSProfile] = {
+    contract.QOS_SENSOR: QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT
+    ),
+    contract.QOS_COMMAND: QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE
+    ),
+    contract.QOS_LATCHED: QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=1,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    ),
+    contract.QOS_EVENTS: QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.RELIABLE
+    ),
+}
+
+
+def message_class(type_name: str) -> type:
+    """'sensor_msgs/msg/JointState' -> the class."""
+    package, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.{kind}"), name)
+
+
+def topic_type(name: str) -> type:
+    return message_class(contract.TOPICS[name].type)
+
+
+def topic_qos(name: str) -> QoSProfile:
+    return QOS_PROFILES[contract.TOPICS[name].qos]
+
+
+def make_publisher(node: Node, name: str) -> Any:
+    """A publisher for a contract topic, with the contract's type and QoS."""
+    return node.create_publisher(topic_type(name), name, topic_qos(name))
+
+
+def make_subscription(node: Node, name: str, callback: Any, raw: bool = False) -> Any:
+    """A subscription for a contract topic, with the contract's type and QoS."""
+    return node.create_subscription(topic_type(name), name, callback, topic_qos(name), raw=raw)
+
+
+def stamp_to_sec(stamp: Any) -> float:
+    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+
+
+def joint_vector(
+    msg: JointState, field: str, index_of: dict[str, int], size: int
+) -> np.ndarray:
+    """Map a JointState field onto the joint order by name.
+
+    Raises ValueError naming the problem: unknown or missing joints, a field whose
+    length differs from the names, or a non-finite value.
+    """
+    values: Sequence[float] = getattr(msg, field)
+    if len(values) != len(msg.name):
+        raise ValueError(f"{field} has {len(values)} values for {len(msg.name)} names")
+    unknown = [n for n in msg.name if n not in index_of]
+    if unknown:
+        raise ValueError(f"unknown joint name(s) {unknown}")
+    if len(set(msg.name)) != len(msg.name):
+        raise ValueError("duplicate joint names")
+    out = np.full(size, np.nan)
+    for name, value in zip(msg.name, values, strict=True):
+        out[index_of[name]] = value
+    if np.isnan(out).any():
+        missing = [n for n, i in index_of.items() if math.isnan(out[i])]
+        raise ValueError(f"missing or NaN joint value(s) for {missing}")
+    if not np.all(np.isfinite(out)):
+        raise ValueError(f"non-finite {field} value")
+    return out
+
+
+class Diagnostics:
+    """Publishes one DiagnosticStatus per state change or error, and logs it."""
+
+    LEVELS: ClassVar[dict[str, bytes]] = {
+        "ok": DiagnosticStatus.OK, "warn": DiagnosticStatus.WARN, "error": DiagnosticStatus.ERROR,
+    }
+
+    def __init__(self, node: Node, component: str) -> None:
+        self._node = node
+        self._name = f"{node.get_name()}: {component}"
+        self._pub = make_publisher(node, "diagnostics")
+
+    def report(self, level: str, message: str, **values: Any) -> None:
+        status = DiagnosticStatus(
+            level=self.LEVELS[level],
+            name=self._name,
+            message=message,
+            hardware_id=self._node.get_name(),
+            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()],
+        )
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self._node.get_clock().now().to_msg()
+        self._pub.publish(array)
+        log = {"ok": self._node.get_logger().info, "warn": self._node.get_logger().warning}
+        log.get(level, self._node.get_logger().error)(message)

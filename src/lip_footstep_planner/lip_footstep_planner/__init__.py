@@ -1,0 +1,1 @@
+"""Linear Inverted Pendulum footstep planner (capture-point step pattern generation)."""

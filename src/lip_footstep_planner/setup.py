@@ -1,0 +1,29 @@
+"""ament_python package lip_footstep_planner; its parameter file comes from the repository's config/."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "lip_footstep_planner"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", sorted(glob(f"../../config/{PACKAGE}*.yaml"))),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="Humanoid walking stack maintainers",
+    maintainer_email="maintainers@example.org",
+    description="Linear Inverted Pendulum footstep planner (capture-point step pattern generation).",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "footstep_planner = lip_footstep_planner.planner_node:main",
+        ],
+    },
+)

@@ -1,0 +1,1 @@
+"""CAN bridge to MIT mini-cheetah motor controllers (python-can), with a firmware emulator."""

@@ -1,0 +1,22 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>motor_bridge</name>
+  <version>0.1.0</version>
+  <description>CAN bridge to MIT mini-cheetah motor controllers (python-can), with a firmware emulator.</description>
+  <maintainer email="maintainers@example.org">Humanoid walking stack maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>humanoid_common</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-can</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

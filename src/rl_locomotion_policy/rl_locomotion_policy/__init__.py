@@ -1,0 +1,1 @@
+"""RL step-tracking policy: training environment, PPO training, export and the runtime policy node."""

@@ -1,0 +1,1 @@
+"""Contact-aware linear Kalman filter for the base state of a biped."""

@@ -1,0 +1,44 @@
+"""The contract module: gait phase and height map encodings, and that every type exists."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from humanoid_common import contract
+
+
+def test_gait_phase_round_trip_keeps_field_order() -> None:
+    values = {name: float(i) + 0.5 for i, name in enumerate(contract.GAIT_PHASE_FIELDS)}
+    data = contract.encode_gait_phase(values)
+    assert data[contract.GAIT_PHASE_FIELDS.index("phase")] == values["phase"]
+    assert contract.decode_gait_phase(data) == values
+
+
+def test_gait_phase_rejects_wrong_layout_and_missing_fields() -> None:
+    with pytest.raises(KeyError, match="remaining_time"):
+        contract.encode_gait_phase({f: 0.0 for f in contract.GAIT_PHASE_FIELDS if f != "remaining_time"})
+    with pytest.raises(ValueError, match="expected"):
+        contract.decode_gait_phase([0.0, 1.0])
+    with pytest.raises(ValueError, match="layout"):
+        contract.decode_gait_phase([0.0] * len(contract.GAIT_PHASE_FIELDS), label="phase,stamp")
+
+
+def test_height_map_label_round_trip_and_malformed() -> None:
+    label = contract.encode_height_map_label("x", -2.5, 0.05)
+    axis, origin, res = contract.decode_height_map_label(label)
+    assert (axis, origin, res) == ("x", -2.5, 0.05)
+    with pytest.raises(ValueError, match="malformed"):
+        contract.decode_height_map_label("x-2.5")
+
+
+def test_every_contract_type_and_qos_resolves() -> None:
+    from humanoid_common import ros_io
+
+    for name, topic in contract.TOPICS.items():
+        cls = ros_io.topic_type(name)
+        assert cls.__name__ == topic.type.split("/")[-1]
+        assert ros_io.topic_qos(name) is ros_io.QOS_PROFILES[topic.qos]
+        assert not name.startswith("/"), "topic names are relative"
+    assert math.isclose(1.0 / contract.POLICY_RATE, 0.01)

@@ -1,0 +1,61 @@
+"""Graph YAML validation and the launcher's parameter overrides."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from humanoid_common.graph import GraphError, load_graph, validate_executables
+from humanoid_common.launcher import parse_overrides
+
+
+def _write(tmp_path: Path, body: str) -> Path:
+    (tmp_path / "p.yaml").write_text("/**:\n  ros__parameters: {}\n")
+    path = tmp_path / "graph.yaml"
+    path.write_text(body)
+    return path
+
+
+def test_default_graph_selects_nodes_by_bridge() -> None:
+    sim = {n.name for n in load_graph(bridge="sim").nodes}
+    can = {n.name for n in load_graph(bridge="can").nodes}
+    assert "sim_bridge" in sim and "motor_bridge" not in sim
+    assert "motor_bridge" in can and "sim_bridge" not in can
+    assert {"state_estimator", "footstep_planner", "policy"} <= sim & can
+
+
+def test_ros_args_follow_ros2_run_conventions(tmp_path: Path) -> None:
+    path = _write(tmp_path, "nodes:\n  - {name: a, package: p, executable: e, params: [p.yaml], remaps: {x: y}}\n")
+    node = load_graph(path, overrides={"a": {"rate": 5}}).nodes[0]
+    args = node.ros_args(namespace="robot1", use_sim_time=True)
+    assert args[:3] == ["--ros-args", "-r", "__node:=a"]
+    assert ["-r", "__ns:=robot1"] == args[3:5]
+    assert "--params-file" in args and "rate:=5" in args and "x:=y" in args and "use_sim_time:=true" in args
+
+
+def test_unknown_package_is_rejected_naming_the_entry(tmp_path: Path) -> None:
+    path = _write(tmp_path, "nodes:\n  - {name: ghost, package: no_such_pkg, executable: e}\n")
+    with pytest.raises(GraphError, match=r"'ghost'.*no_such_pkg"):
+        validate_executables(load_graph(path))
+
+
+def test_unknown_executable_is_rejected_naming_the_entry(tmp_path: Path) -> None:
+    path = _write(tmp_path, "nodes:\n  - {name: odd, package: humanoid_common, executable: nope}\n")
+    with pytest.raises(GraphError, match=r"'odd'.*no executable 'nope'"):
+        validate_executables(load_graph(path))
+
+
+def test_missing_keys_and_param_files_are_named(tmp_path: Path) -> None:
+    with pytest.raises(GraphError, match=r"nodes\[0\]: missing 'executable'"):
+        load_graph(_write(tmp_path, "nodes:\n  - {name: a, package: p}\n"))
+    with pytest.raises(GraphError, match=r"missing\.yaml"):
+        load_graph(_write(tmp_path, "nodes:\n  - {name: a, package: p, executable: e, params: [missing.yaml]}\n"))
+    with pytest.raises(GraphError, match="unknown node"):
+        load_graph(_write(tmp_path, "nodes: []\n"), overrides={"x": {"a": 1}})
+
+
+def test_parse_overrides() -> None:
+    assert parse_overrides(["policy.mode=ground_truth", "sim_bridge.rate=500"]) == {
+        "policy": {"mode": "ground_truth"}, "sim_bridge": {"rate": 500}}
+    with pytest.raises(GraphError, match=r"NODE\.PARAM=VALUE"):
+        parse_overrides(["policy=1"])

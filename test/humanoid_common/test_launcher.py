@@ -1,0 +1,62 @@
+"""The launcher starts the graph as separate processes and supervises them."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from humanoid_common.testing import ros_env
+
+
+def _graph(tmp_path: Path, nodes: str) -> Path:
+    path = tmp_path / "graph.yaml"
+    path.write_text("use_sim_time: false\nnodes:\n" + nodes)
+    return path
+
+
+def _launch(graph: Path, domain_id: int) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "humanoid_common.launcher", "--graph", str(graph)],
+        env=ros_env(domain_id), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )
+
+
+@pytest.mark.ros
+def test_launcher_streams_named_logs_and_stops_cleanly_on_sigint(tmp_path: Path, domain_id: int) -> None:
+    graph = _graph(tmp_path, "  - {name: est, package: state_estimator, executable: state_estimator}\n")
+    proc = _launch(graph, domain_id)
+    deadline = time.monotonic() + 60
+    lines = []
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        lines.append(line)
+        if line.startswith("[est"):
+            break
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=20)
+    assert any(line.startswith("[est") for line in lines), "".join(lines)
+    assert proc.returncode == 0, "".join(lines) + out
+
+
+@pytest.mark.ros
+def test_launcher_exits_non_zero_when_a_node_dies(tmp_path: Path, domain_id: int) -> None:
+    # `run` with no arguments exits with status 2 at once: a node that dies.
+    graph = _graph(tmp_path, "  - {name: dies, package: humanoid_common, executable: run}\n"
+                             "  - {name: est, package: state_estimator, executable: state_estimator}\n")
+    proc = _launch(graph, domain_id)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode != 0
+    assert "dies died with status" in out
+
+
+def test_launcher_rejects_unknown_executable_before_starting(tmp_path: Path, domain_id: int) -> None:
+    graph = _graph(tmp_path, "  - {name: est, package: state_estimator, executable: state_estimator}\n"
+                             "  - {name: bad, package: state_estimator, executable: nope}\n")
+    proc = _launch(graph, domain_id)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 2
+    assert "'bad'" in out and "started" not in out
