@@ -27,6 +27,9 @@ setup(
         "console_scripts": [
             "launch_graph = humanoid_common.launcher:main",
             "run = humanoid_common.run_executable:main",
+            "teleop_keyboard = humanoid_common.teleop_keyboard:main",
+            "bag_record = humanoid_common.bag_record:main",
+            "bag_play = humanoid_common.bag_play:main",
         ],
     },
 )

@@ -24,6 +24,7 @@ setup(
     entry_points={
         "console_scripts": [
             "sim_bridge = mujoco_sim_bridge.sim_node:main",
+            "render = mujoco_sim_bridge.render:main",
         ],
     },
 )

@@ -24,6 +24,8 @@ setup(
     entry_points={
         "console_scripts": [
             "policy = rl_locomotion_policy.policy_node:main",
+            "train = rl_locomotion_policy.train:main",
+            "evaluate = rl_locomotion_policy.evaluate:main",
         ],
     },
 )

@@ -12,14 +12,19 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = {
-    "humanoid_common": ["launch_graph", "run"],
+    "humanoid_common": ["launch_graph", "run", "teleop_keyboard", "bag_record", "bag_play"],
     "lip_footstep_planner": ["footstep_planner"],
-    "rl_locomotion_policy": ["policy"],
+    "rl_locomotion_policy": ["policy", "train", "evaluate"],
     "state_estimator": ["state_estimator"],
     "motor_bridge": ["motor_bridge", "motor_emulator"],
-    "mujoco_sim_bridge": ["sim_bridge"],
+    "mujoco_sim_bridge": ["sim_bridge", "render"],
 }
-NODE_EXECUTABLES = [(p, e) for p, exes in PACKAGES.items() for e in exes if p != "humanoid_common"]
+# Executables that are ROS nodes (the others are command-line tools).
+NODE_EXECUTABLES = [
+    ("lip_footstep_planner", "footstep_planner"), ("rl_locomotion_policy", "policy"),
+    ("state_estimator", "state_estimator"), ("motor_bridge", "motor_bridge"), ("motor_bridge", "motor_emulator"),
+    ("mujoco_sim_bridge", "sim_bridge"),
+]
 
 
 @pytest.fixture(scope="module")
