@@ -1,3 +1,50 @@
-# Parameters of the motor_bridge node(s). Loaded with --params-file by the launcher.
+# Parameters of the motor_bridge and motor_emulator nodes, and the motor map both load
+# (motor_bridge.motor_map.load_motor_map reads the `buses` and `motors` trees below).
+# Loaded with --params-file by the launcher; units: rad, rad/s, N m, s, Hz.
 /**:
-  ros__parameters: {}
+  ros__parameters:
+    # --- node (motor_bridge) ---
+    rate: 500.0                 # Hz, one command per motor per cycle (firmware watchdog: 25 ms)
+    target_timeout: 0.1         # s without joint_targets (once they flowed) -> damping
+    motor_timeout: 0.05         # s without a reply from a motor (not disabled) -> fault
+    enable_ramp_time: 2.0       # s, enabling ramps from the measured pose to q_ref
+    damping_kd: 1.0             # N m s / rad per motor in damping and fault (Kp = 0)
+    # --- node (motor_emulator) ---
+    emulator_rate: 1000.0       # Hz, rotor dynamics step when not coupled to a simulation
+
+    # CAN buses. On the robot: interface socketcan, channel can0..can3. Here SocketCAN
+    # does not exist, so the default is udp_loopback (motor_bridge.transport): channel
+    # "LOCAL_PORT:REMOTE_PORT" on 127.0.0.1 only; the emulator uses the mirrored ports.
+    # About 3 motors fit one 1 Mbit/s bus at 1 kHz, hence four buses for ten motors.
+    buses:
+      can0: {interface: udp_loopback, channel: "47100:47101"}
+      can1: {interface: udp_loopback, channel: "47102:47103"}
+      can2: {interface: udp_loopback, channel: "47104:47105"}
+      can3: {interface: udp_loopback, channel: "47106:47107"}
+
+    # Motor map, one entry per joint of config/robot.yaml (same names). Motor-side angle
+    # m = J q (ankle motor = knee + ankle); the protocol position is
+    # p = direction * gear_ratio * m + zero_offset (gear_ratio 1: the firmware reports
+    # the output shaft). Ranges [lo, hi] are the firmware's for that motor type.
+    # torque_limit (N m, at the motor output) equals robot.yaml's effort column.
+    motors:
+      right_hip_yaw:   {can_id: 1, bus: can0, direction: 1.0, zero_offset: 0.0, gear_ratio: 1.0, kp: 30.0, kd: 1.0, torque_limit: 34.0,
+                        p_range: [-12.5, 12.5], v_range: [-65.0, 65.0], kp_range: [0.0, 500.0], kd_range: [0.0, 5.0], t_range: [-36.0, 36.0]}
+      right_hip_abad:  {can_id: 2, bus: can0, direction: 1.0, zero_offset: 0.0, gear_ratio: 1.0, kp: 30.0, kd: 1.0, torque_limit: 34.0,
+                        p_range: [-12.5, 12.5], v_range: [-65.0, 65.0], kp_range: [0.0, 500.0], kd_range: [0.0, 5.0], t_range: [-36.0, 36.0]}
+      right_hip_pitch: {can_id: 3, bus: can0, direction: 1.0, zero_offset: 0.0, gear_ratio: 1.0, kp: 30.0, kd: 1.0, torque_limit: 72.0,
+                        p_range: [-12.5, 12.5], v_range: [-65.0, 65.0], kp_range: [0.0, 500.0], kd_range: [0.0, 5.0], t_range: [-72.0, 72.0]}
+      right_knee:      {can_id: 1, bus: can1, direction: 1.0, zero_offset: 0.0, gear_ratio: 1.0, kp: 30.0, kd: 1.0, torque_limit: 144.0,
+                        p_range: [-12.5, 12.5], v_range: [-65.0, 65.0], kp_range: [0.0, 500.0], kd_range: [0.0, 5.0], t_range: [-144.0, 144.0]}
+      right_ankle:     {can_id: 2, bus: can1, direction: 1.0, zero_offset: 0.0, gear_ratio: 1.0, kp: 30.0, kd: 1.0, torque_limit: 68.0,
+                        p_range: [-12.5, 12.5], v_range: [-65.0, 65.0], kp_range: [0.0, 500.0], kd_range: [0.0, 5.0], t_range: [-72.0, 72.0]}
+      left_hip_yaw:    {can_id: 1, bus: can2, direction: -1.0, zero_offset: 0.0, gear_ratio: 1.0, kp: 30.0, kd: 1.0, torque_limit: 34.0,
+                        p_range: [-12.5, 12.5], v_range: [-65.0, 65.0], kp_range: [0.0, 500.0], kd_range: [0.0, 5.0], t_range: [-36.0, 36.0]}
+      left_hip_abad:   {can_id: 2, bus: can2, direction: -1.0, zero_offset: 0.0, gear_ratio: 1.0, kp: 30.0, kd: 1.0, torque_limit: 34.0,
+                        p_range: [-12.5, 12.5], v_range: [-65.0, 65.0], kp_range: [0.0, 500.0], kd_range: [0.0, 5.0], t_range: [-36.0, 36.0]}
+      left_hip_pitch:  {can_id: 3, bus: can2, direction: -1.0, zero_offset: 0.0, gear_ratio: 1.0, kp: 30.0, kd: 1.0, torque_limit: 72.0,
+                        p_range: [-12.5, 12.5], v_range: [-65.0, 65.0], kp_range: [0.0, 500.0], kd_range: [0.0, 5.0], t_range: [-72.0, 72.0]}
+      left_knee:       {can_id: 1, bus: can3, direction: -1.0, zero_offset: 0.0, gear_ratio: 1.0, kp: 30.0, kd: 1.0, torque_limit: 144.0,
+                        p_range: [-12.5, 12.5], v_range: [-65.0, 65.0], kp_range: [0.0, 500.0], kd_range: [0.0, 5.0], t_range: [-144.0, 144.0]}
+      left_ankle:      {can_id: 2, bus: can3, direction: -1.0, zero_offset: 0.0, gear_ratio: 1.0, kp: 30.0, kd: 1.0, torque_limit: 68.0,
+                        p_range: [-12.5, 12.5], v_range: [-65.0, 65.0], kp_range: [0.0, 500.0], kd_range: [0.0, 5.0], t_range: [-72.0, 72.0]}
