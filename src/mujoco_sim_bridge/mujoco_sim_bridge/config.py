@@ -1,0 +1,161 @@
+"""Parameters of the simulation bridge: one flat table of defaults, validated into frozen dataclasses.
+
+PARAMETER_DEFAULTS is the single definition: the node declares exactly these names
+(dotted names are nested keys in config/mujoco_sim_bridge.yaml), the YAML repeats the
+defaults for people to edit, and a test checks that the two agree.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from mujoco_sim_bridge.terrain import TerrainConfig
+
+TIMING_MODES = ("realtime", "fast", "lockstep")
+
+PARAMETER_DEFAULTS: dict[str, Any] = {
+    "timing_mode": "realtime",  # realtime | fast | lockstep
+    "sensor_rate": 500.0,  # Hz, joint_states / imu / clock (realtime, fast)
+    "ground_truth_rate": 100.0,  # Hz, ground_truth/* topics
+    "target_timeout": 0.1,  # s of sim time without joint_targets before damping
+    "lockstep_timeout": 0.5,  # s of wall time a lockstep period waits for joint_targets
+    "model_path": "",  # MJCF override; empty: robot.yaml's model
+    "viewer": False,  # open mujoco.viewer when a DISPLAY exists
+    "record_path": "",  # .npz of qpos at 30 Hz written at shutdown (for `render --qpos`)
+    "imu.seed": 0,
+    "imu.gyro_noise_std": 0.0,  # rad/s, white noise per axis
+    "imu.gyro_bias": [0.0, 0.0, 0.0],  # rad/s
+    "imu.accel_noise_std": 0.0,  # m/s^2
+    "imu.accel_bias": [0.0, 0.0, 0.0],  # m/s^2
+    **{f"terrain.{f.name}": f.default for f in fields(TerrainConfig)},
+}
+
+
+@dataclass(frozen=True)
+class ImuNoise:
+    """Additive IMU errors: white noise (std per axis) plus a constant bias, shape (3,)."""
+
+    seed: int = 0
+    gyro_noise_std: float = 0.0  # rad/s
+    gyro_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)  # rad/s
+    accel_noise_std: float = 0.0  # m/s^2
+    accel_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m/s^2
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """What the pure simulator needs (timing modes and publishing rates belong to the node)."""
+
+    terrain: TerrainConfig = field(default_factory=TerrainConfig)
+    imu: ImuNoise = field(default_factory=ImuNoise)
+    target_timeout: float = 0.1  # s sim time
+    model_path: Path | None = None
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    """The node's own parameters plus the simulator's."""
+
+    sim: SimConfig
+    timing_mode: str
+    sensor_rate: float
+    ground_truth_rate: float
+    lockstep_timeout: float
+    viewer: bool
+    record_path: str
+
+
+def _vector3(name: str, value: Any) -> tuple[float, float, float]:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be 3 finite numbers (got {value!r})")
+    return (float(arr[0]), float(arr[1]), float(arr[2]))
+
+
+def _positive(name: str, value: Any) -> float:
+    v = float(value)
+    if not (math.isfinite(v) and v > 0.0):
+        raise ValueError(f"{name} must be a positive number (got {value!r})")
+    return v
+
+
+def _non_negative(name: str, value: Any) -> float:
+    v = float(value)
+    if not (math.isfinite(v) and v >= 0.0):
+        raise ValueError(f"{name} must be >= 0 (got {value!r})")
+    return v
+
+
+def _typed(name: str, value: Any, kind: type) -> Any:
+    try:
+        return kind(value)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{name} must be a {kind.__name__} (got {value!r})") from err
+
+
+def node_config_from_params(params: dict[str, Any]) -> NodeConfig:
+    """Validate a flat parameter dict (names as PARAMETER_DEFAULTS); ValueError names the bad one."""
+    unknown = sorted(set(params) - set(PARAMETER_DEFAULTS))
+    if unknown:
+        raise ValueError(f"unknown parameter(s) {unknown}")
+    p = {**PARAMETER_DEFAULTS, **params}
+    if p["timing_mode"] not in TIMING_MODES:
+        raise ValueError(f"timing_mode {p['timing_mode']!r} not in {TIMING_MODES}")
+    terrain_kwargs = {
+        f.name: _typed(f"terrain.{f.name}", p[f"terrain.{f.name}"], type(f.default)) for f in fields(TerrainConfig)
+    }
+    imu = ImuNoise(
+        seed=int(p["imu.seed"]),
+        gyro_noise_std=_non_negative("imu.gyro_noise_std", p["imu.gyro_noise_std"]),
+        gyro_bias=_vector3("imu.gyro_bias", p["imu.gyro_bias"]),
+        accel_noise_std=_non_negative("imu.accel_noise_std", p["imu.accel_noise_std"]),
+        accel_bias=_vector3("imu.accel_bias", p["imu.accel_bias"]),
+    )
+    sim = SimConfig(
+        terrain=TerrainConfig(**terrain_kwargs),
+        imu=imu,
+        target_timeout=_positive("target_timeout", p["target_timeout"]),
+        model_path=Path(p["model_path"]) if p["model_path"] else None,
+    )
+    return NodeConfig(
+        sim=sim,
+        timing_mode=str(p["timing_mode"]),
+        sensor_rate=_positive("sensor_rate", p["sensor_rate"]),
+        ground_truth_rate=_positive("ground_truth_rate", p["ground_truth_rate"]),
+        lockstep_timeout=_positive("lockstep_timeout", p["lockstep_timeout"]),
+        viewer=bool(p["viewer"]),
+        record_path=str(p["record_path"]),
+    )
+
+
+def flatten(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """{'terrain': {'kind': 'flat'}} -> {'terrain.kind': 'flat'} (how ROS names nested parameters)."""
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(flatten(value, f"{name}."))
+        else:
+            out[name] = value
+    return out
+
+
+def load_params_file(path: Path) -> dict[str, Any]:
+    """Flat parameters of the `/**` (or first) section of a ROS parameter file."""
+    with open(path, encoding="utf-8") as f:
+        raw = yaml.safe_load(f) or {}
+    section = raw.get("/**", next(iter(raw.values()), {})) if raw else {}
+    return flatten(section.get("ros__parameters", {}) or {})
+
+
+def load_sim_config(path: Path | None = None) -> SimConfig:
+    """SimConfig from a parameter file (default config/mujoco_sim_bridge.yaml), e.g. for training."""
+    from humanoid_common.paths import config_file
+
+    return node_config_from_params(load_params_file(path or config_file("mujoco_sim_bridge.yaml"))).sim
