@@ -1,12 +1,238 @@
-"""Entry point of `ros2 run mujoco_sim_bridge sim_bridge` (stub until its issue lands)."""
+"""`ros2 run mujoco_sim_bridge sim_bridge`: the simulator behind the bridge interface (thin node).
+
+Timing modes (parameter timing_mode):
+  realtime  a timer at sensor_rate steps physics to match the wall clock; the real-time
+            factor is reported on diagnostics once a second.
+  fast      a loop steps as fast as it can, publishing every 1/sensor_rate of sim time and
+            serving callbacks every policy period.
+  lockstep  each joint_targets message advances one policy period (10 physics steps) and
+            the sensors are published at its end; when no message comes for
+            lockstep_timeout wall seconds the simulation carries on one period per timer
+            tick (the watchdog puts it into damping), so a dead policy never freezes it.
+"""
 
 from __future__ import annotations
 
-from humanoid_common.stub_node import run_stub
+import json
+import os
+import sys
+import time
+from dataclasses import asdict
+from typing import Any
+
+import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from humanoid_common import contract, ros_io
+from humanoid_common.robot import load_robot_config
+from mujoco_sim_bridge import messages
+from mujoco_sim_bridge.config import PARAMETER_DEFAULTS, NodeConfig, node_config_from_params
+from mujoco_sim_bridge.simulator import ModelLoadError, SimState, Simulator, TargetError
+
+_LEVEL = {SimState.HELD: "ok", SimState.RUNNING: "ok", SimState.DAMPING: "warn", SimState.FALLEN: "error"}
+_WARN_PERIOD = 1.0  # s between repeated warnings about bad input
+_MAX_CATCH_UP = 0.05  # s of sim time one realtime tick may step before it gives up catching up
+_RECORD_PERIOD = 1.0 / 30.0  # s of sim time between recorded frames
+
+
+class SimBridgeNode(Node):
+    """Owns one Simulator; publishes its state, takes targets and commands."""
+
+    def __init__(self) -> None:
+        super().__init__("sim_bridge")
+        self.cfg: NodeConfig = node_config_from_params(self._declare_parameters())
+        self.robot = load_robot_config()
+        self.sim = Simulator(self.robot, self.cfg.sim)
+        self._index = {n: i for i, n in enumerate(self.robot.joint_names)}
+        self._pubs = {
+            name: ros_io.make_publisher(self, name)
+            for name in ("joint_states", "imu/data", "clock", "ground_truth/odom", "ground_truth/feet",
+                         "ground_truth/contacts", "height_map")
+        }
+        self.diag = ros_io.Diagnostics(self, "simulation")
+        self._warned: dict[str, float] = {}
+        self._reported: tuple[SimState, str] | None = None
+        self._next_gt = 0.0
+        self._next_record = 0.0
+        self._recorded: list[tuple[float, np.ndarray]] = []
+        self._viewer: Any = None
+
+        ros_io.make_subscription(self, "joint_targets", self._on_targets)
+        ros_io.make_subscription(self, "sim/push", self._on_push)
+        self.create_service(Trigger, "sim/release", self._srv(self.sim.release, "released"))
+        self.create_service(Trigger, "sim/reset", self._srv(self.sim.reset, "reset to the harness at q_ref"))
+        self.create_service(Trigger, "bridge/damp", self._srv(self.sim.damp, "damping (until sim/reset)"))
+
+        self._pubs["height_map"].publish(messages.height_map_msg(self.sim.terrain))
+        self._report_state()
+        self._start_timing()
+        self._start_viewer()
+        self.publish_sensors()
+
+    # --- parameters -------------------------------------------------------------------
+    def _declare_parameters(self) -> dict[str, Any]:
+        for name, default in PARAMETER_DEFAULTS.items():
+            self.declare_parameter(name, default)
+        return {name: self.get_parameter(name).value for name in PARAMETER_DEFAULTS}
+
+    # --- timing -----------------------------------------------------------------------
+    def _start_timing(self) -> None:
+        mode = self.cfg.timing_mode
+        self._wall0, self._sim0 = time.monotonic(), self.sim.time
+        self._rtf_wall, self._rtf_sim = self._wall0, self.sim.time
+        self._steps_per_publish = max(1, round(1.0 / (self.cfg.sensor_rate * self.robot.physics_dt)))
+        if mode == "realtime":
+            self.create_timer(1.0 / self.cfg.sensor_rate, self._realtime_tick)
+            self.create_timer(1.0 / contract.DIAGNOSTICS_RATE, self._report_rate)
+        elif mode == "lockstep":
+            self._last_advance = time.monotonic()
+            self.create_timer(self.robot.policy_dt, self._lockstep_watch)
+        self.get_logger().info(f"timing mode {mode}, terrain {self.cfg.sim.terrain.kind}, robot held in the harness")
+
+    def _realtime_tick(self) -> None:
+        target = self._sim0 + (time.monotonic() - self._wall0)
+        steps = int((target - self.sim.time) / self.robot.physics_dt + 1e-9)
+        max_steps = int(_MAX_CATCH_UP / self.robot.physics_dt)
+        if steps > max_steps:
+            # too slow to keep up: run behind rather than spiral (the RTF report shows it)
+            self._wall0 += (steps - max_steps) * self.robot.physics_dt
+            steps = max_steps
+        if steps > 0:
+            self.advance(steps)
+
+    def _report_rate(self) -> None:
+        now = time.monotonic()
+        rtf = (self.sim.time - self._rtf_sim) / max(now - self._rtf_wall, 1e-9)
+        self._rtf_wall, self._rtf_sim = now, self.sim.time
+        self.diag.report(_LEVEL[self.sim.state], f"{self.sim.state.value}, real-time factor {rtf:.2f}",
+                         state=self.sim.state.value, sim_time=f"{self.sim.time:.3f}", real_time_factor=f"{rtf:.3f}")
+
+    def _lockstep_watch(self) -> None:
+        if time.monotonic() - self._last_advance >= self.cfg.lockstep_timeout:
+            self.advance(self.sim.steps_per_policy)
+
+    def run_fast(self, executor: SingleThreadedExecutor) -> None:
+        """As fast as possible; callbacks are served once per policy period of sim time."""
+        per_spin = max(1, self.sim.steps_per_policy // self._steps_per_publish)
+        while rclpy.ok(context=self.context):
+            executor.spin_once(timeout_sec=0.0)
+            for _ in range(per_spin):
+                self.advance(self._steps_per_publish)
+
+    def advance(self, steps: int) -> None:
+        """Step physics, publish, report state changes."""
+        self.sim.step(steps)
+        self._last_advance = time.monotonic()
+        self.publish_sensors()
+        self._report_state()
+
+    # --- publishing -------------------------------------------------------------------
+    def publish_sensors(self) -> None:
+        t = self.sim.time
+        stamp = messages.sim_stamp(t)
+        self._pubs["clock"].publish(messages.clock_msg(stamp))
+        joints = self.sim.joint_state()
+        self._pubs["joint_states"].publish(messages.joint_state_msg(joints, self.robot.joint_names, stamp))
+        self._pubs["imu/data"].publish(messages.imu_msg(self.sim.imu(), stamp))
+        if t + 1e-9 >= self._next_gt:
+            self._next_gt = t + 1.0 / self.cfg.ground_truth_rate
+            gt = self.sim.ground_truth()
+            self._pubs["ground_truth/odom"].publish(messages.odom_msg(gt, stamp))
+            self._pubs["ground_truth/feet"].publish(messages.feet_msg(gt, stamp))
+            self._pubs["ground_truth/contacts"].publish(messages.contacts_msg(gt))
+        if self.cfg.record_path and t + 1e-9 >= self._next_record:
+            self._next_record = t + _RECORD_PERIOD
+            self._recorded.append((t, self.sim.data.qpos.copy()))
+
+    def _report_state(self) -> None:
+        now = (self.sim.state, self.sim.reason)
+        if now != self._reported:
+            self._reported = now
+            self.diag.report(_LEVEL[now[0]], f"{now[0].value}: {now[1]}", state=now[0].value,
+                             reason=now[1], sim_time=f"{self.sim.time:.3f}")
+
+    def _warn(self, kind: str, message: str) -> None:
+        """Throttled warning plus a diagnostics entry, at most once per _WARN_PERIOD per kind."""
+        now = time.monotonic()
+        if now - self._warned.get(kind, -1e9) >= _WARN_PERIOD:
+            self._warned[kind] = now
+            self.diag.report("warn", message, input=kind)
+
+    # --- inputs -----------------------------------------------------------------------
+    def _on_targets(self, msg: JointState) -> None:
+        try:
+            q = ros_io.joint_vector(msg, "position", self._index, self.robot.num_joints)
+            self.sim.set_targets(q)
+        except (ValueError, TargetError) as err:
+            self._warn("joint_targets", f"joint_targets rejected, keeping the last valid: {err}")
+        self._report_state()
+        if self.cfg.timing_mode == "lockstep":
+            self.advance(self.sim.steps_per_policy)
+
+    def _on_push(self, msg: Any) -> None:
+        try:
+            self.sim.push([msg.x, msg.y, msg.z])
+            self.get_logger().info(f"push: base velocity change ({msg.x:.2f}, {msg.y:.2f}, {msg.z:.2f}) m/s")
+        except ValueError as err:
+            self._warn("sim/push", f"sim/push rejected: {err}")
+
+    def _srv(self, action: Any, what: str) -> Any:
+        def handle(_request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+            action()
+            self._report_state()
+            response.success, response.message = True, f"{what}; state {self.sim.state.value}"
+            return response
+
+        return handle
+
+    # --- viewing and shutdown ---------------------------------------------------------
+    def _start_viewer(self) -> None:
+        if not self.cfg.viewer:
+            return
+        if not os.environ.get("DISPLAY"):
+            self.get_logger().warning("viewer requested but no DISPLAY: running headless")
+            return
+        import mujoco.viewer
+
+        self._viewer = mujoco.viewer.launch_passive(self.sim.model, self.sim.data)
+        self.create_timer(1.0 / 30.0, self._viewer.sync)
+
+    def close(self) -> None:
+        if self._viewer is not None:
+            self._viewer.close()
+        if self.cfg.record_path and self._recorded:
+            times, qpos = zip(*self._recorded, strict=True)
+            np.savez(self.cfg.record_path, time=np.array(times), qpos=np.array(qpos),
+                     terrain=json.dumps(asdict(self.cfg.sim.terrain)))
+            self.get_logger().info(f"recorded {len(times)} frames to {self.cfg.record_path}")
 
 
 def main(args: list[str] | None = None) -> None:
-    run_stub("sim_bridge", "the MuJoCo simulation bridge", args)
+    rclpy.init(args=args)
+    try:
+        node = SimBridgeNode()
+    except (ModelLoadError, ValueError, FileNotFoundError) as err:
+        print(f"sim_bridge: cannot start: {err}", file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(1)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        if node.cfg.timing_mode == "fast":
+            node.run_fast(executor)
+        else:
+            executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.close()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
 
 
 if __name__ == "__main__":
