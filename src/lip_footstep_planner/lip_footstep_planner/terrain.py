@@ -1,0 +1,201 @@
+"""Terrain under the desired steps (paper Sec. V-A-4): elevation from a height map, and
+targets that fall into a gap or onto a steep edge moved to the nearest flat cell.
+
+Pure numpy, no ROS: the node decodes the contract's height map message
+(std_msgs/Float32MultiArray, humanoid_common.contract) into a HeightMap.
+
+Grid convention (the contract's): heights[i, j] is the terrain height (m) of the cell
+whose centre is at x = origin_x + j * resolution, y = origin_y + i * resolution (rows
+along y, columns along x), in the odom/world frame. NaN marks no ground (a gap).
+
+Choices (the paper says only "adjust it to the closest flat ground using heightmap data"):
+- Height under a point: the nearest cell's height (the simulator's own lookup).
+- A cell is flat when the foot's footprint, a disc of radius foot_radius around it, holds
+  no gap and its max - min height is at most max_height_difference. Near the grid border
+  the footprint sees the border cells repeated (the terrain is assumed to continue).
+- Nearest flat cell: the flat cell whose centre is closest (Euclidean, horizontal) to the
+  target, searched within max_shift; a target with no flat cell that near is left where
+  it is (reported as not placed), so a big gap never teleports a step across the map.
+- Outside the grid the terrain is unknown: the target is kept and the caller's fallback
+  height (the support foot's, i.e. flat ground) is used.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from lip_footstep_planner.planner import StepPlan
+
+
+@dataclass(frozen=True)
+class HeightMap:
+    """A terrain grid. heights (ny, nx) m, NaN = gap; origin (x0, y0) = centre of cell (0, 0), m."""
+
+    heights: np.ndarray
+    origin_x: float
+    origin_y: float
+    resolution: float  # m per cell, both axes
+
+    def __post_init__(self) -> None:
+        heights = np.asarray(self.heights, dtype=float)
+        if heights.ndim != 2 or min(heights.shape) < 1:
+            raise ValueError(f"height map heights must be a non-empty 2D grid, got shape {heights.shape}")
+        if not (np.isfinite(self.resolution) and self.resolution > 0.0):
+            raise ValueError(f"height map resolution must be positive, got {self.resolution}")
+        if not (np.isfinite(self.origin_x) and np.isfinite(self.origin_y)):
+            raise ValueError("height map origin must be finite")
+        if np.isinf(heights).any():
+            raise ValueError("height map heights must be finite or NaN (gap)")
+        object.__setattr__(self, "heights", heights)
+
+    @classmethod
+    def from_flat(
+        cls, data: np.ndarray, rows: int, cols: int, origin_x: float, origin_y: float, resolution: float
+    ) -> HeightMap:
+        """From row-major data of length rows * cols (the message's data array)."""
+        data = np.asarray(data, dtype=float).ravel()
+        if data.size != rows * cols:
+            raise ValueError(f"height map has {data.size} values for {rows} x {cols} cells")
+        return cls(data.reshape(rows, cols), origin_x, origin_y, resolution)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.heights.shape  # type: ignore[return-value]
+
+    def cell_of(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Nearest cell (i, j) of points xy (..., 2) and whether it lies on the grid (...)."""
+        xy = np.asarray(xy, dtype=float)
+        j = np.rint((xy[..., 0] - self.origin_x) / self.resolution)
+        i = np.rint((xy[..., 1] - self.origin_y) / self.resolution)
+        ny, nx = self.shape
+        inside = (i >= 0) & (i < ny) & (j >= 0) & (j < nx) & np.isfinite(i) & np.isfinite(j)
+        return np.where(inside, i, 0).astype(np.int64), np.where(inside, j, 0).astype(np.int64), inside
+
+    def cell_centre(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """(..., 2) centre of cells (i, j), m."""
+        return np.stack([self.origin_x + j * self.resolution, self.origin_y + i * self.resolution], -1)
+
+    def height_at(self, xy: np.ndarray) -> np.ndarray:
+        """Terrain height (...) under points xy (..., 2), m: the nearest cell; NaN in a gap or off the grid."""
+        i, j, inside = self.cell_of(xy)
+        return np.where(inside, self.heights[i, j], np.nan)
+
+
+def disc_offsets(radius: float, resolution: float) -> np.ndarray:
+    """(K, 2) integer cell offsets (di, dj) within `radius` m, sorted by distance (the centre first)."""
+    k = int(np.floor(radius / resolution + 1e-9))
+    di, dj = np.meshgrid(np.arange(-k, k + 1), np.arange(-k, k + 1), indexing="ij")
+    offsets = np.stack([di.ravel(), dj.ravel()], -1)
+    dist = np.hypot(offsets[:, 0], offsets[:, 1]) * resolution
+    keep = dist <= radius + 1e-9
+    return offsets[keep][np.argsort(dist[keep], kind="stable")]
+
+
+def flat_cells(height_map: HeightMap, foot_radius: float, max_height_difference: float) -> np.ndarray:
+    """(ny, nx) bool: no gap in the footprint disc and max - min height <= max_height_difference."""
+    h = height_map.heights
+    k = int(np.floor(foot_radius / height_map.resolution + 1e-9))
+    padded = np.pad(h, k, mode="edge")
+    gap = np.isnan(padded)
+    high = np.where(gap, -np.inf, padded)
+    low = np.where(gap, np.inf, padded)
+    ny, nx = h.shape
+    any_gap = np.zeros((ny, nx), bool)
+    top = np.full((ny, nx), -np.inf)
+    bottom = np.full((ny, nx), np.inf)
+    for di, dj in disc_offsets(foot_radius, height_map.resolution):
+        window = (slice(k + di, k + di + ny), slice(k + dj, k + dj + nx))
+        any_gap |= gap[window]
+        top = np.maximum(top, high[window])
+        bottom = np.minimum(bottom, low[window])
+    return ~any_gap & (top - bottom <= max_height_difference)
+
+
+@dataclass(frozen=True)
+class TerrainConfig:
+    """How targets are placed on the terrain (defaults: the MIT Humanoid's line foot)."""
+
+    foot_radius: float = 0.08  # m, footprint disc (the foot is 0.15 m toe to heel)
+    max_height_difference: float = 0.05  # m, max - min over the footprint for a flat cell
+    max_shift: float = 0.4  # m, farthest a target is moved to find a flat cell
+
+    def __post_init__(self) -> None:
+        for name in ("foot_radius", "max_height_difference", "max_shift"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0.0):
+                raise ValueError(f"terrain {name} must be finite and >= 0, got {value}")
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Targets on the terrain, shapes (batch, ...)."""
+
+    xy: np.ndarray  # (batch, 2) placed horizontal position, m
+    height: np.ndarray  # (batch,) terrain height there, NaN where unknown (off the grid)
+    moved: np.ndarray  # (batch,) bool: moved to a flat cell
+    placed: np.ndarray  # (batch,) bool: on a flat cell (already, or after the move)
+
+
+class Terrain:
+    """A height map with its flat-cell mask precomputed (once per received map)."""
+
+    def __init__(self, height_map: HeightMap, config: TerrainConfig | None = None) -> None:
+        self.map = height_map
+        self.config = config or TerrainConfig()
+        self.flat = flat_cells(height_map, self.config.foot_radius, self.config.max_height_difference)
+        self._search = disc_offsets(self.config.max_shift, height_map.resolution)  # (K, 2)
+
+    def place(self, xy: np.ndarray) -> Placement:
+        """Move targets xy (batch, 2) that are not on a flat cell to the nearest flat cell centre."""
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        i, j, inside = self.map.cell_of(xy)
+        on_flat = inside & self.flat[i, j]
+        need = inside & ~on_flat
+        out = xy.copy()
+        moved = np.zeros(len(xy), bool)
+        if need.any():
+            found, centre = self._nearest_flat(xy[need], i[need], j[need])
+            rows = np.nonzero(need)[0]
+            out[rows[found]] = centre[found]
+            moved[rows[found]] = True
+        return Placement(xy=out, height=self.map.height_at(out), moved=moved, placed=on_flat | moved)
+
+    def _nearest_flat(self, xy: np.ndarray, i: np.ndarray, j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For targets (m, 2) in cells (m,): whether a flat cell lies within max_shift, and its centre."""
+        ny, nx = self.map.shape
+        ci = i[:, None] + self._search[None, :, 0]  # (m, K)
+        cj = j[:, None] + self._search[None, :, 1]
+        valid = (ci >= 0) & (ci < ny) & (cj >= 0) & (cj < nx)
+        ci, cj = np.where(valid, ci, 0), np.where(valid, cj, 0)
+        centres = self.map.cell_centre(ci, cj)  # (m, K, 2)
+        dist = np.linalg.norm(centres - xy[:, None, :], axis=-1)
+        dist = np.where(valid & self.flat[ci, cj] & (dist <= self.config.max_shift), dist, np.inf)
+        best = np.argmin(dist, axis=1)
+        rows = np.arange(len(xy))
+        return np.isfinite(dist[rows, best]), centres[rows, best]
+
+
+def place_on_terrain(
+    plan: StepPlan, swing_foot: np.ndarray, terrain: Terrain | None
+) -> tuple[StepPlan, Placement | None]:
+    """The plan with each swing target on the terrain (a copy; the planner's own plan is untouched).
+
+    swing_foot (batch,) 0 right / 1 left. The swing target's xy moves to the nearest flat
+    cell when needed and its z becomes the terrain height; off the grid the planner's z
+    (the support foot's height) is kept. The stance target (the support foot) is unchanged.
+    The move happens after the planner's min_separation / max_step_length constraint: a foot
+    must land on ground, so the terrain wins.
+    """
+    if terrain is None:
+        return plan, None
+    rows = np.arange(len(swing_foot))
+    targets = plan.targets.copy()
+    swing = targets[rows, swing_foot]  # (batch, 3)
+    placement = terrain.place(swing[:, :2])
+    swing[:, :2] = placement.xy
+    swing[:, 2] = np.where(np.isfinite(placement.height), placement.height, swing[:, 2])
+    targets[rows, swing_foot] = swing
+    return dataclasses.replace(plan, targets=targets), placement
