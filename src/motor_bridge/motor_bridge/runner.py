@@ -1,0 +1,159 @@
+"""The CAN I/O loops (python-can, no ROS): the bridge's send/receive cycle and the emulator's server.
+
+Both run in a thread of their node (or in the benchmark) and keep the logic in the pure
+cores: `BridgeCore` (state_machine) and `MotorEmulator` (emulator).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import can
+
+from motor_bridge.emulator import MASTER_ID, MotorEmulator
+from motor_bridge.state_machine import BridgeCore
+from motor_bridge.transport import wait_readable
+
+
+@dataclass
+class CycleStats:
+    """Per-cycle timing: complete = every motor's reply arrived before the next cycle."""
+
+    cycles: int = 0
+    complete: int = 0
+    latencies: deque[float] = field(default_factory=lambda: deque(maxlen=200_000))  # s, send -> reply
+    overruns: int = 0  # cycles started late by more than one period
+
+
+class BridgeLoop:
+    """Sends the core's frames every period and collects replies until the next deadline."""
+
+    def __init__(self, core: BridgeCore, buses: dict[str, can.BusABC], lock: threading.Lock | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        missing = set(core.mmap.buses) - set(buses)
+        if missing:
+            raise ValueError(f"no open bus for {sorted(missing)}")
+        self.core, self.buses, self.clock = core, buses, clock
+        self.lock = lock or threading.Lock()
+        self.stats = CycleStats()
+        self._sent_at: dict[int, float] = {}
+
+    def send_cycle(self) -> None:
+        """One cycle's frames onto the buses; send errors are counted by the core, never raised."""
+        with self.lock:
+            now = self.clock()
+            frames = self.core.cycle(now)
+        index = self.core.mmap.motor_index()
+        self._sent_at = {}
+        for bus_name, can_id, data in frames:
+            msg = can.Message(arbitration_id=can_id, is_extended_id=False, data=data)
+            try:
+                self.buses[bus_name].send(msg, timeout=0.0)
+            except can.CanError as err:  # socketcan says ENOBUFS "No buffer space", ours "buffer full"
+                with self.lock:
+                    self.core.on_bus_error(bus_name, str(err), tx_full="buffer" in str(err).lower())
+                continue
+            self._sent_at[index[(bus_name, can_id)]] = self.clock()
+        with self.lock:
+            self.core.counters.add("frames_sent", len(self._sent_at))
+
+    def receive_until(self, deadline: float) -> bool:
+        """Read replies until deadline (monotonic s) or all sent frames answered; True if all were."""
+        pending = set(self._sent_at)
+        buses = list(self.buses.items())
+        while True:
+            for name, bus in buses:
+                self._drain(name, bus, pending)
+            now = self.clock()
+            if not pending or now >= deadline:
+                return not pending
+            wait_readable([b for _, b in buses], min(deadline - now, 0.002))
+
+    def _drain(self, name: str, bus: can.BusABC, pending: set[int]) -> None:
+        while True:
+            try:
+                msg = bus.recv(timeout=0.0)
+            except can.CanError as err:
+                with self.lock:
+                    self.core.on_bus_error(name, f"receive failed: {err}")
+                return
+            if msg is None:
+                return
+            now = self.clock()
+            if msg.is_error_frame:
+                with self.lock:
+                    self.core.on_bus_error(name, "error frame")
+                continue
+            with self.lock:
+                i = self.core.on_reply(name, msg.arbitration_id, bytes(msg.data), now)
+            if i is not None and i in pending:
+                pending.discard(i)
+                self.stats.latencies.append(now - self._sent_at[i])
+
+    def run(self, stop: threading.Event, after_cycle: Callable[[], None] | None = None,
+            cycles: int | None = None) -> None:
+        """Run cycles at settings.rate until stop is set (or `cycles` cycles have run)."""
+        period = 1.0 / self.core.settings.rate
+        next_start = self.clock()
+        while not stop.is_set() and (cycles is None or self.stats.cycles < cycles):
+            self.send_cycle()
+            next_start += period
+            all_in = self.receive_until(next_start)
+            self.stats.cycles += 1
+            self.stats.complete += int(all_in)
+            if after_cycle is not None:
+                after_cycle()
+            lag = self.clock() - next_start
+            if lag > period:  # fell behind (e.g. the machine was busy): resynchronise, count it
+                self.stats.overruns += 1
+                next_start = self.clock()
+            elif lag < 0.0:  # every reply is in early: idle until the next cycle
+                time.sleep(-lag)
+
+
+class EmulatorLoop:
+    """Serves emulated motors: answers each frame at once, steps the shafts at a fixed dt."""
+
+    def __init__(self, emulator: MotorEmulator, buses: dict[str, can.BusABC], dt: float = 0.001,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.emulator, self.buses, self.dt, self.clock = emulator, buses, dt, clock
+        self.frames = 0
+        self.send_errors = 0
+
+    def serve_once(self) -> int:
+        """Answer every frame waiting on the buses; returns how many were handled."""
+        handled = 0
+        for name, bus in self.buses.items():
+            while (msg := bus.recv(timeout=0.0)) is not None:
+                if msg.is_error_frame or msg.is_remote_frame:
+                    continue
+                reply = self.emulator.on_frame(name, msg.arbitration_id, bytes(msg.data), self.clock())
+                handled += 1
+                if reply is not None:
+                    self._send(bus, reply)
+        self.frames += handled
+        return handled
+
+    def _send(self, bus: can.BusABC, reply: bytes) -> None:
+        try:
+            bus.send(can.Message(arbitration_id=MASTER_ID, is_extended_id=False, data=reply), timeout=0.0)
+        except can.CanError:
+            self.send_errors += 1  # nobody listening yet, or a full queue: the host sees a missed reply
+
+    def run(self, stop: threading.Event) -> None:
+        """Until stop: serve frames as they come, step the dynamics every dt (wall clock)."""
+        next_step = self.clock()
+        buses = list(self.buses.values())
+        while not stop.is_set():
+            self.serve_once()
+            now = self.clock()
+            if now >= next_step:
+                self.emulator.step(now, self.dt)
+                next_step += self.dt
+                if now - next_step > 0.1:  # far behind (machine busy): do not replay the backlog
+                    next_step = now
+            wait_readable(buses, max(0.0, min(next_step - self.clock(), 0.002)))

@@ -1,0 +1,106 @@
+"""Firmware emulator: modes, quantisation, one reply per command, limp after 25 ms; on python-can's virtual bus."""
+
+from __future__ import annotations
+
+import itertools
+
+import can
+import numpy as np
+import pytest
+
+from humanoid_common.robot import load_robot_config
+from motor_bridge import codec
+from motor_bridge.codec import MotorCommand, MotorRanges
+from motor_bridge.emulator import FirmwareMotor, MotorEmulator
+from motor_bridge.motor_map import BusSpec, MotorMap, load_motor_map
+from motor_bridge.runner import EmulatorLoop
+from motor_bridge.transport import open_bus
+
+R = MotorRanges()
+_CHANNELS = itertools.count()
+
+
+def command(p: float, kp: float, kd: float = 0.0) -> bytes:
+    return codec.encode_command(MotorCommand(p=p, v=0.0, kp=kp, kd=kd, t_ff=0.0), R)
+
+
+def test_rest_mode_replies_but_produces_no_torque() -> None:
+    motor = FirmwareMotor(can_id=4, ranges=R)
+    reply = codec.decode_reply(motor.handle(command(1.0, 30.0), 0.0, 0.5, 0.0), R)
+    assert reply.motor_id == 4 and reply.p == pytest.approx(0.5, abs=R.p.step(16))
+    assert motor.torque(0.0, 0.5, 0.0) == 0.0
+
+
+def test_motor_mode_runs_the_quantised_pd_law_then_goes_limp_after_25_ms() -> None:
+    motor = FirmwareMotor(can_id=1, ranges=R)
+    motor.handle(codec.ENTER_MOTOR_MODE, 0.0, 0.0, 0.0)
+    motor.handle(command(1.0, 30.0, 1.0), 0.001, 0.2, 0.5)
+    sent = codec.decode_command(command(1.0, 30.0, 1.0), R)  # what the firmware actually holds
+    # v = 0 is sent as 2047 -> -0.0159 rad/s: the quantisation shows up in the damping term
+    expected = sent.kp * (sent.p - 0.2) + sent.kd * (sent.v - 0.5)  # ~ 30 * 0.8 - 0.5 = 23.5 N m
+    assert motor.torque(0.010, 0.2, 0.5) == pytest.approx(expected)
+    assert expected == pytest.approx(23.5, abs=0.2)
+    # 26 ms after the last command: gains zeroed -> no torque even while moving (limp, not damped)
+    assert motor.torque(0.027, 0.2, 5.0) == 0.0
+    motor.handle(codec.EXIT_MOTOR_MODE, 0.03, 0.2, 0.0)
+    motor.handle(command(1.0, 30.0), 0.031, 0.2, 0.0)
+    assert motor.torque(0.032, 0.2, 0.0) == 0.0  # rest mode again
+
+
+def test_torque_is_clamped_to_the_motor_range() -> None:
+    motor = FirmwareMotor(can_id=1, ranges=R)
+    motor.handle(codec.ENTER_MOTOR_MODE, 0.0, 0.0, 0.0)
+    motor.handle(command(10.0, 500.0), 0.0, 0.0, 0.0)
+    assert motor.torque(0.0, 0.0, 0.0) == pytest.approx(R.t.hi)
+
+
+def test_set_zero_makes_the_current_position_read_zero() -> None:
+    motor = FirmwareMotor(can_id=1, ranges=R, reply_length=8)
+    motor.handle(codec.SET_ZERO, 0.0, 0.7, 0.0)
+    reply = codec.decode_reply(motor.handle(command(0.0, 0.0), 0.0, 0.7, 0.0), R)
+    assert abs(reply.p) <= R.p.step(16) and reply.error_code == 0 and reply.temperature_raw == 0
+
+
+def virtual_map(mmap: MotorMap) -> MotorMap:
+    """The same motors with every bus on a fresh in-process virtual channel."""
+    tag = next(_CHANNELS)
+    buses = {n: BusSpec(n, "virtual", f"emu-test-{tag}-{n}") for n in mmap.buses}
+    return MotorMap(mmap.motors, buses, mmap.transmission, mmap.robot)
+
+
+def test_exactly_one_reply_per_command_on_the_virtual_bus() -> None:
+    mmap = virtual_map(load_motor_map(robot=load_robot_config()))
+    emu = MotorEmulator.with_rotors(mmap, reply_length=7)
+    host = {n: open_bus(b) for n, b in mmap.buses.items()}
+    served = {n: open_bus(b, mirrored=True) for n, b in mmap.buses.items()}
+    loop = EmulatorLoop(emu, served)
+    try:
+        for spec in mmap.motors:
+            host[spec.bus].send(can.Message(arbitration_id=spec.can_id, is_extended_id=False, data=command(0.0, 0.0)))
+        host["can0"].send(can.Message(arbitration_id=0x55, is_extended_id=False, data=command(0.0, 0.0)))  # nobody
+        assert loop.serve_once() == 11
+        replies = []
+        for name, bus in host.items():
+            while (msg := bus.recv(timeout=0.0)) is not None:
+                assert msg.arbitration_id == 0 and len(msg.data) == 7
+                replies.append((name, msg.data[0]))
+        assert sorted(replies) == sorted((m.bus, m.can_id) for m in mmap.motors)
+    finally:
+        for bus in [*host.values(), *served.values()]:
+            bus.shutdown()
+
+
+def test_rotor_dynamics_settle_at_the_commanded_position() -> None:
+    mmap = load_motor_map(robot=load_robot_config())
+    emu = MotorEmulator.with_rotors(mmap)
+    spec = mmap.motors[0]
+    emu.on_frame(spec.bus, spec.can_id, codec.ENTER_MOTOR_MODE, 0.0)
+    t = 0.0
+    for _ in range(1500):  # 1.5 s at 1 kHz, commanding every 2 ms like the bridge
+        if round(t * 1000) % 2 == 0:
+            emu.on_frame(spec.bus, spec.can_id, codec.encode_command(MotorCommand(0.3, 0.0, 30.0, 1.0, 0.0),
+                                                                      spec.ranges), t)
+        emu.step(t, 0.001)
+        t += 0.001
+    assert emu.source.positions()[0] == pytest.approx(0.3, abs=2e-3)
+    assert np.all(emu.source.positions()[1:] == 0.0)  # the other motors were never enabled
