@@ -36,8 +36,8 @@ def test_motor_mode_runs_the_quantised_pd_law_then_goes_limp_after_25_ms() -> No
     motor.handle(codec.ENTER_MOTOR_MODE, 0.0, 0.0, 0.0)
     motor.handle(command(1.0, 30.0, 1.0), 0.001, 0.2, 0.5)
     sent = codec.decode_command(command(1.0, 30.0, 1.0), R)  # what the firmware actually holds
-    # v = 0 is sent as 2047 -> -0.0159 rad/s: the quantisation shows up in the damping term
-    expected = sent.kp * (sent.p - 0.2) + sent.kd * (sent.v - 0.5)  # ~ 30 * 0.8 - 0.5 = 23.5 N m
+    # v = 0 and t_ff = 0 are sent as 2047 -> -0.0159 rad/s, -0.0088 N m: quantisation shows
+    expected = sent.kp * (sent.p - 0.2) + sent.kd * (sent.v - 0.5) + sent.t_ff  # ~ 30 * 0.8 - 0.5 = 23.5 N m
     assert motor.torque(0.010, 0.2, 0.5) == pytest.approx(expected)
     assert expected == pytest.approx(23.5, abs=0.2)
     # 26 ms after the last command: gains zeroed -> no torque even while moving (limp, not damped)
