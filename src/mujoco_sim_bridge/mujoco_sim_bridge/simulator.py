@@ -222,6 +222,11 @@ class Simulator:
         self._dirty = True
         self._check_fall()
 
+    def forward(self) -> None:
+        """Recompute sensors and forces after editing data.qpos / data.qvel directly (tests, tools)."""
+        self._dirty = True
+        self._refresh()
+
     # --- readout ----------------------------------------------------------------------
     def joint_state(self) -> JointSample:
         self._refresh()
