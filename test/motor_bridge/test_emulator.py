@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
-
 import can
 import numpy as np
 import pytest
@@ -12,12 +10,11 @@ from humanoid_common.robot import load_robot_config
 from motor_bridge import codec
 from motor_bridge.codec import MotorCommand, MotorRanges
 from motor_bridge.emulator import FirmwareMotor, MotorEmulator
-from motor_bridge.motor_map import BusSpec, MotorMap, load_motor_map
+from motor_bridge.motor_map import load_motor_map
 from motor_bridge.runner import EmulatorLoop
 from motor_bridge.transport import open_bus
 
 R = MotorRanges()
-_CHANNELS = itertools.count()
 
 
 def command(p: float, kp: float, kd: float = 0.0) -> bytes:
@@ -61,14 +58,7 @@ def test_set_zero_makes_the_current_position_read_zero() -> None:
     assert abs(reply.p) <= R.p.step(16) and reply.error_code == 0 and reply.temperature_raw == 0
 
 
-def virtual_map(mmap: MotorMap) -> MotorMap:
-    """The same motors with every bus on a fresh in-process virtual channel."""
-    tag = next(_CHANNELS)
-    buses = {n: BusSpec(n, "virtual", f"emu-test-{tag}-{n}") for n in mmap.buses}
-    return MotorMap(mmap.motors, buses, mmap.transmission, mmap.robot)
-
-
-def test_exactly_one_reply_per_command_on_the_virtual_bus() -> None:
+def test_exactly_one_reply_per_command_on_the_virtual_bus(virtual_map) -> None:
     mmap = virtual_map(load_motor_map(robot=load_robot_config()))
     emu = MotorEmulator.with_rotors(mmap, reply_length=7)
     host = {n: open_bus(b) for n, b in mmap.buses.items()}
