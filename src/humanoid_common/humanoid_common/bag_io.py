@@ -62,7 +62,7 @@ def ensure_type(typestore: Typestore, msgtype: str) -> bool:
     try:
         typestore.register(get_types_from_msg(path.read_text(encoding="utf-8"), msgtype))
         typestore.generate_msgdef(msgtype, ros_version=2)  # fails now if a field type is unknown
-    except Exception:  # noqa: BLE001 - any parse failure means "cannot describe this type"
+    except Exception:  # any parse failure means "cannot describe this type"
         return False
     return True
 
@@ -142,5 +142,7 @@ def bag_topics(reader: Reader) -> dict[str, BagTopic]:
 def read_messages(reader: Reader, topics: Sequence[str] | None = None) -> Iterator[tuple[str, int, bytes]]:
     """(topic, log time ns, serialized bytes) in log-time order, optionally for some topics."""
     conns = [c for c in reader.connections if topics is None or c.topic in topics]
+    if not conns:
+        return  # rosbags reads an empty connection list as "all connections"
     for conn, timestamp, data in reader.messages(connections=conns):
         yield conn.topic, timestamp, bytes(data)
