@@ -152,6 +152,24 @@
     <velocimeter name="imu_vel" site="imu"/>
     <touch name="right_touch" site="right_touch"/>
     <touch name="left_touch" site="left_touch"/>
+    <!-- for training and evaluation (whole-body CoM, soles, motor torques, self-collision) -->
+    <subtreecom name="com_pos" body="base"/>
+    <subtreelinvel name="com_vel" body="base"/>
+    <framepos name="right_sole_pos" objtype="site" objname="right_sole"/>
+    <framequat name="right_sole_quat" objtype="site" objname="right_sole"/>
+    <framepos name="left_sole_pos" objtype="site" objname="left_sole"/>
+    <framequat name="left_sole_quat" objtype="site" objname="left_sole"/>
+    <actuatorfrc name="right_hip_yaw_tau" actuator="right_hip_yaw_motor"/>
+    <actuatorfrc name="right_hip_abad_tau" actuator="right_hip_abad_motor"/>
+    <actuatorfrc name="right_hip_pitch_tau" actuator="right_hip_pitch_motor"/>
+    <actuatorfrc name="right_knee_tau" actuator="right_knee_motor"/>
+    <actuatorfrc name="right_ankle_tau" actuator="right_ankle_motor"/>
+    <actuatorfrc name="left_hip_yaw_tau" actuator="left_hip_yaw_motor"/>
+    <actuatorfrc name="left_hip_abad_tau" actuator="left_hip_abad_motor"/>
+    <actuatorfrc name="left_hip_pitch_tau" actuator="left_hip_pitch_motor"/>
+    <actuatorfrc name="left_knee_tau" actuator="left_knee_motor"/>
+    <actuatorfrc name="left_ankle_tau" actuator="left_ankle_motor"/>
+    <contact name="legs_touch" subtree1="right_hip_yaw_link" subtree2="left_hip_yaw_link" num="1" data="found"/>
   </sensor>
 
   <keyframe>

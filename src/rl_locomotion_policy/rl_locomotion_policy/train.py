@@ -1,13 +1,97 @@
-"""Placeholder entry point; the real tool lands with its issue."""
+"""Train the step-tracking policy with PPO (rsl-rl-lib) in the MuJoCo environment.
+
+    train [--iterations N] [--num-envs N] [--seed S] [--run-dir DIR] [--resume CHECKPOINT]
+
+Progress (iteration, steps/s, reward terms, time left) is printed by rsl-rl's logger;
+TensorBoard logs and resumable checkpoints (model_<it>.pt) go to the run directory.
+"""
 
 from __future__ import annotations
 
+import argparse
+import json
+import os
+import platform
+import random
+import subprocess
 import sys
+import time
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from rl_locomotion_policy.env import StepTrackingEnv
+from rl_locomotion_policy.env_config import EnvConfig
+from rl_locomotion_policy.train_config import ppo_runner_config
+
+
+def git_commit() -> str:
+    try:
+        root = Path(__file__).resolve().parents[3]
+        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
+                              check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--iterations", type=int, default=1500)
+    p.add_argument("--num-envs", type=int, default=1024)
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--physics-dt", type=float, default=0.002)
+    p.add_argument("--run-dir", type=Path, default=Path("runs/train"))
+    p.add_argument("--resume", type=Path, default=None, help="checkpoint (model_<it>.pt) to continue from")
+    p.add_argument("--save-interval", type=int, default=25)
+    p.add_argument("--epochs", type=int, default=5)
+    p.add_argument("--mini-batches", type=int, default=4)
+    p.add_argument("--threads", type=int, default=2, help="MuJoCo rollout threads")
+    return p.parse_args(argv)
 
 
 def main(argv: list[str] | None = None) -> int:
-    print(f"{__name__}: not implemented yet", file=sys.stderr)
-    return 1
+    args = parse_args(argv)
+    # torch's OpenMP threads otherwise spin against MuJoCo's rollout threads on 2 cores
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    torch.set_num_threads(max(1, args.threads))
+    seed_everything(args.seed)
+    from rsl_rl.runners import OnPolicyRunner
+
+    env_cfg = replace(EnvConfig(), num_envs=args.num_envs, seed=args.seed, physics_dt=args.physics_dt,
+                      nthread=args.threads)
+    env = StepTrackingEnv(env_cfg)
+    cfg = ppo_runner_config(args.run_dir.name, args.save_interval, args.epochs, args.mini_batches)
+    args.run_dir.mkdir(parents=True, exist_ok=True)
+    record = {
+        "command": " ".join(sys.argv), "commit": git_commit(), "machine": f"{platform.node()} {platform.processor()}",
+        "cpus": os.cpu_count(), "env": asdict(env_cfg), "ppo": cfg, "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
+    }
+    (args.run_dir / "train_record.json").write_text(json.dumps(record, indent=2, default=str))
+    runner = OnPolicyRunner(env, cfg, log_dir=str(args.run_dir), device="cpu")
+    if args.resume:
+        if not args.resume.is_file():
+            print(f"train: checkpoint {args.resume} not found", file=sys.stderr)
+            return 2
+        try:
+            runner.load(str(args.resume))
+        except (RuntimeError, KeyError, EOFError) as err:
+            print(f"train: checkpoint {args.resume} is corrupt or incompatible: {err}", file=sys.stderr)
+            return 2
+    start = time.time()
+    runner.learn(num_learning_iterations=args.iterations, init_at_random_ep_len=args.resume is None)
+    record["wall_time_s"] = time.time() - start
+    record["iterations_done"] = runner.current_learning_iteration + 1
+    record["nan_resets"] = env.nan_resets
+    (args.run_dir / "train_record.json").write_text(json.dumps(record, indent=2, default=str))
+    return 0
 
 
 if __name__ == "__main__":

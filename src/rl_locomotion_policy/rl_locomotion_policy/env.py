@@ -1,0 +1,323 @@
+"""Vectorised MuJoCo training environment for step tracking (paper Sec. IV), an rsl-rl VecEnv.
+
+Physics: the project's MJCF (motor-space PD in position actuators, torque clipping) stepped
+by mujoco.rollout over all environments on a thread pool. Per policy step: the action
+becomes q_des = q_ref + scale * a, mapped to motor space m_des = J q_des, held for
+policy_dt / physics_dt physics steps. The planner core of lip_footstep_planner (batched)
+gives the desired steps at the start of every step and the gait clock; the observation
+is observation.build_observation, the same function the policy node uses.
+
+State read-out: qpos/qvel from the final state; CoM, soles, touch and motor torques from
+the MJCF sensors, which MuJoCo evaluates at the start of the last physics step (one
+physics step old).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import torch
+from mujoco import rollout
+from tensordict import TensorDict
+
+from humanoid_common.robot import RobotConfig, load_robot_config
+from lip_footstep_planner.gait import gait_state
+from lip_footstep_planner.planner import FootstepPlanner, PlannerConfig
+from rl_locomotion_policy.env_config import EnvConfig
+from rl_locomotion_policy.observation import (
+    OBSERVATION_SIZE,
+    RobotState,
+    StepCommand,
+    build_observation,
+    observation_slices,
+    projected_gravity,
+    yaw_of,
+)
+from rl_locomotion_policy.rewards import RewardInputs, compute_rewards
+
+STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+def load_model(robot: RobotConfig, physics_dt: float) -> mujoco.MjModel:
+    model = mujoco.MjModel.from_xml_path(str(robot.model_path))
+    model.opt.timestep = physics_dt
+    return model
+
+
+class SensorIndex:
+    """Slices of named MJCF sensors in sensordata."""
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self._model = model
+
+    def __call__(self, name: str) -> slice:
+        sensor = self._model.sensor(name)
+        start = int(self._model.sensor_adr[sensor.id])
+        return slice(start, start + int(self._model.sensor_dim[sensor.id]))
+
+
+class StepTrackingEnv:
+    """rsl-rl VecEnv (duck-typed: num_envs, num_actions, max_episode_length, episode_length_buf,
+    device, cfg, get_observations, step)."""
+
+    def __init__(self, config: EnvConfig, robot: RobotConfig | None = None, device: str = "cpu") -> None:
+        self.config = config
+        self.cfg = config
+        self.robot = robot or load_robot_config()
+        self.device = device
+        self.num_envs = config.num_envs
+        self.num_actions = self.robot.num_joints
+        self.substeps = round(config.policy_dt / config.physics_dt)
+        if abs(self.substeps * config.physics_dt - config.policy_dt) > 1e-9:
+            raise ValueError("policy_dt must be a multiple of physics_dt")
+        self.max_episode_length = round(config.episode_length_s / config.policy_dt)
+        self.rng = np.random.default_rng(config.seed)
+        self.base_model = load_model(self.robot, config.physics_dt)
+        self.models, self.model_friction, self.model_mass_delta = self._make_variants()
+        self.variant = self.rng.integers(0, len(self.models), self.num_envs)
+        self._pool = rollout.Rollout(nthread=config.nthread)
+        self._datas = [mujoco.MjData(self.base_model) for _ in range(max(1, config.nthread))]
+        self.nstate = mujoco.mj_stateSize(self.base_model, STATE_SPEC)
+        self._sensor = SensorIndex(self.base_model)
+        self._init_state = self._keyframe_state()
+        self.jac = self.robot.motor_from_joint
+        self.planner = FootstepPlanner(PlannerConfig(step_duration=self.robot.step_duration,
+                                                     step_width=self.robot.step_width), self.num_envs)
+        self.hip_indices = np.array([i for i, n in enumerate(self.robot.joint_names) if "hip_yaw" in n or "hip_abad" in n])
+        self._noise = self._noise_vector()
+        self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long)
+        self.state = np.tile(self._init_state, (self.num_envs, 1))
+        self.sensordata = np.zeros((self.num_envs, self.base_model.nsensordata))
+        # rollout output buffers, reused every step
+        self._state_buf = np.zeros((self.num_envs, self.substeps, self.nstate))
+        self._sensor_buf = np.zeros((self.num_envs, self.substeps, self.base_model.nsensordata))
+        self.elapsed = np.zeros(self.num_envs)  # gait clock time, s
+        self.command = np.zeros((self.num_envs, 2))
+        self.actions = np.zeros((self.num_envs, self.num_actions))
+        self.last_actions = np.zeros_like(self.actions)
+        self.last_last_actions = np.zeros_like(self.actions)
+        self.nan_resets = 0
+        self.episode_sums: dict[str, np.ndarray] = {}
+        self._reset_envs(np.arange(self.num_envs))
+        self._obs = self._observe()
+
+    # --- set-up ---------------------------------------------------------------------------
+
+    def _make_variants(self) -> tuple[list[mujoco.MjModel], np.ndarray, np.ndarray]:
+        dr = self.config.randomization
+        count = dr.model_variants if dr else 1
+        models, frictions, masses = [], np.ones(count), np.zeros(count)
+        base_id = self.base_model.body("base").id
+        for k in range(count):
+            m = load_model(self.robot, self.config.physics_dt)
+            if dr:
+                frictions[k] = self.rng.uniform(*dr.friction)
+                masses[k] = self.rng.uniform(*dr.torso_mass_delta)
+                m.geom_friction[:, 0] = frictions[k]
+                m.body_mass[base_id] += masses[k]
+            models.append(m)
+        return models, frictions, masses
+
+    def _keyframe_state(self) -> np.ndarray:
+        data = mujoco.MjData(self.base_model)
+        mujoco.mj_resetDataKeyframe(self.base_model, data, self.base_model.key("q_ref").id)
+        mujoco.mj_forward(self.base_model, data)
+        state = np.zeros(self.nstate)
+        mujoco.mj_getState(self.base_model, data, state, STATE_SPEC)
+        return state
+
+    def _noise_vector(self) -> np.ndarray:
+        noise = np.zeros(OBSERVATION_SIZE, dtype=np.float32)
+        if self.config.randomization:
+            slices = observation_slices()
+            for name, width in self.config.randomization.obs_noise:
+                noise[slices[name]] = width
+        return noise
+
+    # --- state views ------------------------------------------------------------------------
+
+    @property
+    def qpos(self) -> np.ndarray:
+        return self.state[:, 1:1 + self.base_model.nq]
+
+    @property
+    def qvel(self) -> np.ndarray:
+        nq = self.base_model.nq
+        return self.state[:, 1 + nq:1 + nq + self.base_model.nv]
+
+    def sensor(self, name: str) -> np.ndarray:
+        return self.sensordata[:, self._sensor(name)]
+
+    def robot_state(self) -> RobotState:
+        qpos, qvel = self.qpos, self.qvel
+        feet_quat = np.stack([self.sensor("right_sole_quat"), self.sensor("left_sole_quat")], 1)
+        return RobotState(
+            base_pos=qpos[:, 0:3].copy(),
+            base_quat=qpos[:, 3:7].copy(),
+            base_lin_vel=qvel[:, 0:3].copy(),
+            base_ang_vel=qvel[:, 3:6].copy(),  # free joint angular velocity is in the body frame
+            joint_pos=qpos[:, 7:].copy(),
+            joint_vel=qvel[:, 6:].copy(),
+            feet_pos=np.stack([self.sensor("right_sole_pos"), self.sensor("left_sole_pos")], 1),
+            feet_yaw=yaw_of(feet_quat),
+        )
+
+    def contacts(self) -> np.ndarray:
+        touch = np.stack([self.sensor("right_touch")[:, 0], self.sensor("left_touch")[:, 0]], 1)
+        return touch > self.config.contact_force_threshold
+
+    # --- reset --------------------------------------------------------------------------------
+
+    def _sample_commands(self, rows: np.ndarray) -> None:
+        cfg, n = self.config, len(rows)
+        if cfg.command_sampling == "polar":
+            speed = self.rng.uniform(0.0, cfg.max_command, n)
+            angle = self.rng.uniform(-np.pi, np.pi, n)
+            cmd = speed[:, None] * np.stack([np.cos(angle), np.sin(angle)], -1)
+        else:
+            cmd = self.rng.uniform(-cfg.max_command, cfg.max_command, (n, 2))
+        cmd[self.rng.random(n) < cfg.zero_command_fraction] = 0.0
+        self.command[rows] = cmd
+
+    def _reset_envs(self, rows: np.ndarray) -> None:
+        if len(rows) == 0:
+            return
+        n, nq = len(rows), self.base_model.nq
+        state = np.tile(self._init_state, (n, 1))
+        qpos = state[:, 1:1 + nq]
+        yaw = self.rng.uniform(-np.pi, np.pi, n)
+        qpos[:, 3:7] = np.stack([np.cos(yaw / 2), np.zeros(n), np.zeros(n), np.sin(yaw / 2)], -1)
+        qpos[:, 7:] += self.rng.uniform(-1, 1, (n, self.num_actions)) * self.config.init_joint_noise
+        self.state[rows] = state
+        self.variant[rows] = self.rng.integers(0, len(self.models), n)
+        self.elapsed[rows] = 0.0
+        self.episode_length_buf[torch.as_tensor(rows)] = 0
+        self.actions[rows] = self.last_actions[rows] = self.last_last_actions[rows] = 0.0
+        self._sample_commands(rows)
+        # one forward pass so the sensors (feet, CoM) describe the reset pose
+        self._refresh_sensors(rows)
+        feet = self.robot_state().feet_pos
+        feet_yaw = self.robot_state().feet_yaw
+        self.planner.reset(rows, feet, feet_yaw, yaw_of(self.qpos[:, 3:7]))
+
+    def _refresh_sensors(self, rows: np.ndarray) -> None:
+        data = self._datas[0]
+        for i in rows:
+            model = self.models[self.variant[i]]
+            mujoco.mj_setState(model, data, self.state[i], STATE_SPEC)
+            mujoco.mj_forward(model, data)
+            self.sensordata[i] = data.sensordata
+
+    # --- stepping -------------------------------------------------------------------------------
+
+    def get_observations(self) -> TensorDict:
+        return self._obs
+
+    def _plan(self, state: RobotState) -> tuple[np.ndarray, object]:
+        gait = gait_state(self.elapsed, self.robot.step_duration)
+        com, com_vel = self.sensor("com_pos"), self.sensor("com_vel")
+        plan = self.planner.update(gait, com, com_vel, state.feet_pos, state.feet_yaw, self.command)
+        return gait, plan
+
+    def _observe(self) -> TensorDict:
+        state = self.robot_state()
+        gait, plan = self._plan(state)
+        command = StepCommand(plan.targets.copy(), plan.headings.copy(), self.command.copy(), gait.phase)
+        clean = build_observation(state, command, self.robot.q_ref)
+        noisy = clean + self._noise * self.rng.uniform(-1, 1, clean.shape).astype(np.float32)
+        self._last = (state, gait, plan)
+        return TensorDict(
+            {"policy": torch.from_numpy(noisy), "critic": torch.from_numpy(clean)}, batch_size=[self.num_envs]
+        )
+
+    def _apply_pushes(self) -> None:
+        dr = self.config.randomization
+        if not dr:
+            return
+        interval = round(dr.push_interval_s / self.config.policy_dt)
+        rows = np.nonzero((self.episode_length_buf.numpy() % interval == 0) & (self.episode_length_buf.numpy() > 0))[0]
+        if len(rows):
+            self.qvel[rows, 0:2] = self.rng.uniform(-dr.push_velocity, dr.push_velocity, (len(rows), 2))
+
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        cfg = self.config
+        a = np.clip(actions.detach().cpu().numpy().astype(float), -cfg.action_clip, cfg.action_clip)
+        self.last_last_actions, self.last_actions, self.actions = self.last_actions, self.actions, a
+        q_des = self.robot.clamp_to_limits(self.robot.q_ref + cfg.action_scale * a)
+        ctrl = np.repeat((q_des @ self.jac.T)[:, None, :], self.substeps, axis=1)
+        models = [self.models[v] for v in self.variant]
+        states, sensordata = self._state_buf, self._sensor_buf
+        self._pool.rollout(
+            models, self._datas, np.ascontiguousarray(self.state), np.ascontiguousarray(ctrl), nstep=self.substeps,
+            skip_checks=True, state=states, sensordata=sensordata,
+        )
+        self.state = states[:, -1].copy()
+        self.sensordata = sensordata[:, -1].copy()
+        torques = np.sqrt(np.mean(sensordata[:, :, self._sensor_block("tau")] ** 2, axis=1))
+        self.elapsed += cfg.policy_dt
+        self.episode_length_buf += 1
+
+        bad = ~np.all(np.isfinite(self.state), axis=1) | ~np.all(np.isfinite(self.sensordata), axis=1)
+        if bad.any():
+            self.nan_resets += int(bad.sum())
+            self.state[bad] = self._init_state
+            self.sensordata[bad] = 0.0
+        state = self.robot_state()
+        terminated = self._terminated(state) & ~bad
+        time_out = self.episode_length_buf.numpy() >= self.max_episode_length
+        prev_state, gait, plan = self._last
+        inputs = RewardInputs(
+            state=state, target_height=self.robot.base_height, target_heading=plan.command_heading.copy(),
+            command=self.command.copy(), contact_schedule=gait.contact, contacts=self.contacts(),
+            steps_pos=plan.targets.copy(), torques=torques, torque_limits=self.robot.effort_limit,
+            joint_lower=self.robot.lower, joint_upper=self.robot.upper, q_ref=self.robot.q_ref,
+            hip_indices=self.hip_indices, actions=cfg.action_scale * self.actions,
+            last_actions=cfg.action_scale * self.last_actions,
+            last_last_actions=cfg.action_scale * self.last_last_actions, dt=cfg.policy_dt, terminated=terminated,
+        )
+        reward, terms = compute_rewards(inputs, cfg.rewards)
+        reward[bad] = 0.0
+        done = terminated | time_out | bad
+        extras = self._episode_log(terms, done)
+        extras["time_outs"] = torch.from_numpy(time_out & ~terminated)
+        extras["log"]["/nan_resets"] = float(self.nan_resets)
+        resample = (self.episode_length_buf.numpy() % round(cfg.command_resample_s / cfg.policy_dt) == 0) & ~done
+        if resample.any():
+            self._sample_commands(np.nonzero(resample)[0])
+        self._reset_envs(np.nonzero(done)[0])
+        self._apply_pushes()
+        self._obs = self._observe()
+        return (self._obs, torch.from_numpy(reward.astype(np.float32)), torch.from_numpy(done.astype(np.int64)),
+                extras)
+
+    def _sensor_block(self, suffix: str) -> np.ndarray:
+        idx = [self._sensor(f"{n}_{suffix}").start for n in self.robot.joint_names]
+        return np.array(idx)
+
+    def _terminated(self, s: RobotState) -> np.ndarray:
+        cfg = self.config
+        g = projected_gravity(s.base_quat)
+        collided = self.sensor("legs_touch")[:, 0] > 0
+        return (
+            (np.linalg.norm(s.base_lin_vel, axis=-1) >= cfg.max_base_speed)
+            | (np.linalg.norm(s.base_ang_vel, axis=-1) >= cfg.max_base_ang_speed)
+            | (np.abs(g[:, 0]) >= cfg.max_tilt) | (np.abs(g[:, 1]) >= cfg.max_tilt)
+            | (s.base_pos[:, 2] < cfg.min_base_height)
+            | collided
+        )
+
+    def _episode_log(self, terms: dict[str, np.ndarray], done: np.ndarray) -> dict:
+        for name, value in terms.items():
+            self.episode_sums.setdefault(name, np.zeros(self.num_envs))
+            self.episode_sums[name] += value
+        log: dict[str, float] = {}
+        if done.any():
+            seconds = np.maximum(self.episode_length_buf.numpy()[done] * self.config.policy_dt, 1e-6)
+            for name, total in self.episode_sums.items():
+                log[f"Episode_Reward/{name}"] = float(np.mean(total[done] / seconds))
+                total[done] = 0.0
+            log["Episode/length_s"] = float(np.mean(seconds))
+        return {"log": log}
+
+    def close(self) -> None:
+        self._pool.close() if hasattr(self._pool, "close") else None

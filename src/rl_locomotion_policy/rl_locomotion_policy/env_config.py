@@ -1,0 +1,48 @@
+"""Training-environment configuration: frozen dataclasses, built by a factory."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from rl_locomotion_policy.rewards import RewardWeights
+
+
+@dataclass(frozen=True)
+class DomainRandomization:
+    """Code release values (mit_humanoid_facts.md)."""
+
+    friction: tuple[float, float] = (0.5, 1.25)
+    torso_mass_delta: tuple[float, float] = (-1.0, 1.0)  # kg
+    push_interval_s: float = 2.5
+    push_velocity: float = 0.5  # base xy velocity set to U[-v, v], m/s
+    model_variants: int = 32  # distinct randomised models shared by the environments
+    # uniform observation noise half-widths, per observation term
+    obs_noise: tuple[tuple[str, float], ...] = (
+        ("base_height", 0.01), ("base_lin_vel_world", 0.1), ("base_ang_vel", 0.1), ("projected_gravity", 0.03),
+        ("feet_pos_base", 0.01), ("feet_heading_base", 0.02), ("joint_pos", 0.01), ("joint_vel", 0.5),
+    )
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    num_envs: int = 1024
+    physics_dt: float = 0.002  # s; see docs/training.md for why 2 ms in training
+    policy_dt: float = 0.01  # s, 100 Hz (paper)
+    episode_length_s: float = 10.0
+    command_resample_s: float = 5.0
+    max_command: float = 2.0  # commands in U[-2, 2]^2 m/s (Table I)
+    command_sampling: str = "box"  # "box": U[-m, m]^2 as the paper; "polar": uniform speed and direction
+    zero_command_fraction: float = 0.1
+    action_scale: float = 0.25  # q_des = q_ref + action_scale * a
+    action_clip: float = 4.0
+    contact_force_threshold: float = 1.0  # N, a touch sensor above this = contact
+    # terminations (Table III)
+    max_base_speed: float = 10.0
+    max_base_ang_speed: float = 5.0
+    max_tilt: float = 0.7  # |projected gravity x or y|
+    min_base_height: float = 0.3
+    init_joint_noise: float = 0.05  # rad, uniform at reset
+    seed: int = 0
+    nthread: int = 2
+    rewards: RewardWeights = field(default_factory=RewardWeights)
+    randomization: DomainRandomization | None = field(default_factory=DomainRandomization)

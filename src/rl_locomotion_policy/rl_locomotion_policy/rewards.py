@@ -1,0 +1,189 @@
+"""Reward terms of the paper (Sec. IV-C and Table III) as small pure functions.
+
+Each term returns (B,) before its weight. The paper's leading coefficients (1, 2, 4, 9)
+are the weights in RewardWeights; all weights but termination are multiplied by the
+policy period dt (as the code release does). sigma = 0.25.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from rl_locomotion_policy.observation import RobotState, projected_gravity, wrap_angle, yaw_of
+
+
+@dataclass
+class RewardInputs:
+    """Everything the terms read, batch-first."""
+
+    state: RobotState
+    target_height: float  # p_hat_base_z, m
+    target_heading: np.ndarray  # (B,) theta_hat_base = atan2(v_y, v_x), rad
+    command: np.ndarray  # (B, 2) v_hat, m/s
+    contact_schedule: np.ndarray  # (B,) phi_contact in [-1, 1]
+    contacts: np.ndarray  # (B, 2) bool [right, left] foot touching
+    steps_pos: np.ndarray  # (B, 2, 3) desired steps
+    torques: np.ndarray  # (B, 10) motor torques, N m
+    torque_limits: np.ndarray  # (10,)
+    joint_lower: np.ndarray  # (10,)
+    joint_upper: np.ndarray  # (10,)
+    q_ref: np.ndarray  # (10,)
+    hip_indices: np.ndarray  # indices of hip yaw and abad joints (x, z axes)
+    actions: np.ndarray  # (B, 10) a_t = the residual setpoint delta q_hat (rad), as Sec. IV-B defines it
+    last_actions: np.ndarray  # (B, 10) a_{t-1}
+    last_last_actions: np.ndarray  # (B, 10) a_{t-2}
+    dt: float  # policy period, s
+    terminated: np.ndarray  # (B,) bool
+    sigma: float = 0.25
+
+
+def base_height(r: RewardInputs) -> np.ndarray:
+    """r_bh = exp(-(p_hat_z - p_z)^2 / sigma)."""
+    return np.exp(-((r.target_height - r.state.base_pos[:, 2]) ** 2) / r.sigma)
+
+
+def base_heading(r: RewardInputs) -> np.ndarray:
+    """r_bo / 2 = exp(-|theta_hat - theta| / sigma), the angle difference wrapped to (-pi, pi]."""
+    error = wrap_angle(r.target_heading - yaw_of(r.state.base_quat))
+    return np.exp(-np.abs(error) / r.sigma)
+
+
+def velocity_tracking(r: RewardInputs) -> np.ndarray:
+    """r_vt / 4 = exp(-(|v_hat - v| / (1 + |v_hat|))^2 / sigma), planar world velocity."""
+    error = np.linalg.norm(r.command - r.state.base_lin_vel[:, :2], axis=-1)
+    scale = 1.0 + np.linalg.norm(r.command, axis=-1)
+    return np.exp(-((error / scale) ** 2) / r.sigma)
+
+
+def contact_schedule(r: RewardInputs) -> np.ndarray:
+    """r_cs / 9 = phi_contact (1_r e^(-|p_hat_r - p_r| / sigma) - 1_l e^(-|p_hat_l - p_l| / sigma)).
+
+    The paper writes one distance for both feet; we measure each foot against its own
+    desired step, so a foot is rewarded for standing where and when it should.
+    """
+    dist = np.linalg.norm(r.steps_pos - r.state.feet_pos, axis=-1)
+    near = np.exp(-dist / r.sigma) * r.contacts
+    return r.contact_schedule * (near[:, 0] - near[:, 1])
+
+
+def torques(r: RewardInputs) -> np.ndarray:
+    return -np.sum(r.torques**2, -1)
+
+
+def torque_limits(r: RewardInputs) -> np.ndarray:
+    return -np.sum(np.maximum(np.abs(r.torques) - 0.9 * r.torque_limits, 0.0), -1)
+
+
+def joint_velocity(r: RewardInputs) -> np.ndarray:
+    return -np.sum(r.state.joint_vel**2, -1)
+
+
+def joint_limits(r: RewardInputs) -> np.ndarray:
+    """-clip(excess beyond the middle 90 % of each joint's range, 0, 1), summed.
+
+    Table III writes |q| - 0.9 q_max for symmetric ranges; the knee (0 .. 2.2) is not.
+    """
+    mid, half = 0.5 * (r.joint_upper + r.joint_lower), 0.5 * (r.joint_upper - r.joint_lower)
+    excess = np.abs(r.state.joint_pos - mid) - 0.9 * half
+    return -np.sum(np.clip(excess, 0.0, 1.0), -1)
+
+
+def action_smoothness_1(r: RewardInputs) -> np.ndarray:
+    return -np.sum(((r.actions - r.last_actions) / r.dt) ** 2, -1)
+
+
+def action_smoothness_2(r: RewardInputs) -> np.ndarray:
+    return -np.sum(((r.actions - 2.0 * r.last_actions + r.last_last_actions) / r.dt) ** 2, -1)
+
+
+def hip_regularization(r: RewardInputs) -> np.ndarray:
+    """exp(-sum (q_hip_xz - q_ref)^2 / sigma) over hip yaw and abduction of both legs."""
+    dev = r.state.joint_pos[:, r.hip_indices] - r.q_ref[r.hip_indices]
+    return np.exp(-np.sum(dev**2, -1) / r.sigma)
+
+
+def base_roll_pitch_velocity(r: RewardInputs) -> np.ndarray:
+    return -(r.state.base_ang_vel[:, 0] ** 2 + r.state.base_ang_vel[:, 1] ** 2)
+
+
+def base_z_velocity(r: RewardInputs) -> np.ndarray:
+    return -(r.state.base_lin_vel[:, 2] ** 2)
+
+
+def base_tilt(r: RewardInputs) -> np.ndarray:
+    g = projected_gravity(r.state.base_quat)
+    return np.exp(-(g[:, 0] ** 2 + g[:, 1] ** 2) / r.sigma)
+
+
+def termination(r: RewardInputs) -> np.ndarray:
+    return -r.terminated.astype(float)
+
+
+RewardTerm = Callable[[RewardInputs], np.ndarray]
+
+REWARD_TERMS: dict[str, RewardTerm] = {
+    "base_height": base_height,
+    "base_heading": base_heading,
+    "velocity_tracking": velocity_tracking,
+    "contact_schedule": contact_schedule,
+    "torques": torques,
+    "torque_limits": torque_limits,
+    "joint_velocity": joint_velocity,
+    "joint_limits": joint_limits,
+    "action_smoothness_1": action_smoothness_1,
+    "action_smoothness_2": action_smoothness_2,
+    "hip_regularization": hip_regularization,
+    "base_roll_pitch_velocity": base_roll_pitch_velocity,
+    "base_z_velocity": base_z_velocity,
+    "base_tilt": base_tilt,
+    "termination": termination,
+}
+UNSCALED_BY_DT = ("termination",)
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """Paper Sec. IV-C (1, 2, 4, 9) and Table III."""
+
+    base_height: float = 1.0
+    base_heading: float = 2.0
+    velocity_tracking: float = 4.0
+    contact_schedule: float = 9.0
+    torques: float = 1e-4
+    torque_limits: float = 1e-2
+    joint_velocity: float = 1e-3
+    joint_limits: float = 10.0
+    action_smoothness_1: float = 1e-3
+    action_smoothness_2: float = 1e-4
+    hip_regularization: float = 1.25
+    base_roll_pitch_velocity: float = 1e-2
+    base_z_velocity: float = 1e-1
+    base_tilt: float = 1.0
+    termination: float = 100.0
+
+    def as_dict(self) -> dict[str, float]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def reward_weights_from(mapping: dict[str, float]) -> RewardWeights:
+    """RewardWeights from a mapping; an unknown term name is an error that names it."""
+    unknown = sorted(set(mapping) - set(REWARD_TERMS))
+    if unknown:
+        raise ValueError(f"unknown reward term(s) {unknown}; known: {sorted(REWARD_TERMS)}")
+    return RewardWeights(**{k: float(v) for k, v in mapping.items()})
+
+
+def compute_rewards(inputs: RewardInputs, weights: RewardWeights) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Total reward (B,) and each weighted term (B,), dt applied as documented above."""
+    total = np.zeros(inputs.state.base_pos.shape[0])
+    terms = {}
+    for name, weight in weights.as_dict().items():
+        if weight == 0.0:
+            continue
+        scale = weight if name in UNSCALED_BY_DT else weight * inputs.dt
+        terms[name] = scale * REWARD_TERMS[name](inputs)
+        total += terms[name]
+    return total, terms
