@@ -1,3 +1,34 @@
 # Parameters of the lip_footstep_planner node(s). Loaded with --params-file by the launcher.
+# Units: m, s, m/s, rad. See docs/lip_footstep_planner.md.
 /**:
-  ros__parameters: {}
+  ros__parameters:
+    # gait and step pattern (paper Table I)
+    step_duration: 0.35          # T_s, s
+    step_width: 0.3              # w_hat, m
+    replan_mode: every_tick      # every_tick (Sec. V-A-4, V-B: rough terrain, hardware) | step_start (training)
+    offset_timing: step_start    # b_x, b_y of eq. 9 at dT = T_s (step_start) or at the current dT (remaining)
+    # CoM height z_0 for omega_0 = sqrt(g / z_0)
+    measured_height: true        # z_0 = CoM height above the support foot; false: nominal_com_height
+    nominal_com_height: 0.58     # m
+    min_com_height: 0.3          # m, clamp of the measured z_0
+    max_com_height: 1.0          # m
+    com_offset: [0.0136, 0.0016, -0.0303]  # m, base frame: CoM - base origin at q_ref (robot model)
+    # command
+    min_speed: 0.2               # m/s: slower commands step in place
+    max_speed: 2.0               # m/s: faster commands are clamped
+    reject_speed: 10.0           # m/s: faster commands are absurd and rejected
+    cmd_timeout: 0.5             # s without cmd_vel before the command decays to zero
+    cmd_deceleration: 4.0        # m/s^2, decay rate after the timeout
+    # step constraints (our addition)
+    min_separation: 0.2          # m, horizontal, swing target vs stance foot
+    max_step_length: 1.0         # m, horizontal, swing target vs stance foot
+    # terrain (height_map topic)
+    use_height_map: true
+    foot_radius: 0.08            # m, footprint disc checked for flatness
+    max_height_difference: 0.05  # m, max - min height over the footprint of a flat cell
+    max_terrain_shift: 0.4       # m, farthest a target moves to the nearest flat cell
+    # inputs and run mode
+    odom_timeout: 0.2            # s: older odom or feet stops the desired steps
+    trigger: timer               # timer (rate Hz) | odom (once per odom message, lockstep)
+    rate: 100.0                  # Hz
+    frame_id: odom               # frame of odom, feet and everything published

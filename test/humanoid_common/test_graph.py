@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+
 from humanoid_common.graph import GraphError, load_graph, validate_executables
 from humanoid_common.launcher import parse_overrides
 

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
+
 from humanoid_common.testing import ros_env
 
 

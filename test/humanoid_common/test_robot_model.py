@@ -5,6 +5,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
+
 from humanoid_common.robot import load_robot_config
 
 ROBOT = load_robot_config()

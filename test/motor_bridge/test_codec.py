@@ -5,9 +5,9 @@ from __future__ import annotations
 import math
 
 import pytest
-from motor_bridge.codec import MotorCommand, MotorRanges, Range
 
 from motor_bridge import codec
+from motor_bridge.codec import MotorCommand, MotorRanges, Range
 
 R = MotorRanges()  # p +/-12.5, v +/-65, kp 0..500, kd 0..5, t +/-36
 

@@ -1,12 +1,240 @@
-"""Entry point of `ros2 run lip_footstep_planner footstep_planner` (stub until its issue lands)."""
+"""The footstep planner node (`ros2 run lip_footstep_planner footstep_planner`).
+
+Subscribes cmd_vel, odom and feet (from the estimator) and, optionally, the latched
+height_map; publishes desired_steps, planner/markers and gait_phase (in that order, so a
+policy triggered by gait_phase sees the matching steps) and diagnostics on every state change.
+
+States: "waiting" (no valid odom+feet yet), "walking" (planning), "stale" (odom or feet
+older than odom_timeout: nothing is published but diagnostics). The gait clock starts
+(t' = 0, step 0) when walking starts and restarts after a stale period; t is the node's
+clock, so use_sim_time works.
+
+trigger = "timer": plan at `rate` Hz. trigger = "odom": plan once per received odom
+message (the lockstep loop sim -> estimator -> planner -> policy), with a 10 Hz watchdog
+that reports stale inputs.
+
+CoM: base position from odom plus a constant CoM offset (base frame, the model's CoM at
+q_ref); velocity: odom's twist (odom frame, per the contract) plus omega x offset.
+"""
 
 from __future__ import annotations
 
-from humanoid_common.stub_node import run_stub
+import time
+from typing import Any
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseArray, Twist
+from nav_msgs.msg import Odometry
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from std_msgs.msg import Float32MultiArray, Float64MultiArray, MultiArrayDimension
+
+from humanoid_common import contract
+from humanoid_common.ros_io import Diagnostics, make_publisher, make_subscription
+from lip_footstep_planner import ros_convert
+from lip_footstep_planner.command import CommandFilter, CommandLimits
+from lip_footstep_planner.gait import gait_state
+from lip_footstep_planner.planner import FootstepPlanner, PlannerConfig
+from lip_footstep_planner.terrain import Terrain, TerrainConfig, place_on_terrain
+
+REPLAN_MODES = ("step_start", "every_tick")
+TRIGGERS = ("timer", "odom")
+WARN_PERIOD = 1.0  # s, throttle of repeated warnings of one kind
+
+# name: default (the YAML in config/ repeats these; the declared type follows the default)
+PARAMETERS: dict[str, Any] = {
+    "step_duration": 0.35, "step_width": 0.3, "replan_mode": "every_tick", "offset_timing": "step_start",
+    "measured_height": True, "nominal_com_height": 0.58, "min_com_height": 0.3, "max_com_height": 1.0,
+    "min_speed": 0.2, "max_speed": 2.0, "reject_speed": 10.0, "min_separation": 0.2, "max_step_length": 1.0,
+    "cmd_timeout": 0.5, "cmd_deceleration": 4.0, "odom_timeout": 0.2, "trigger": "timer", "rate": 100.0,
+    "frame_id": contract.FRAME_ODOM, "com_offset": [0.0136, 0.0016, -0.0303],
+    "use_height_map": True, "foot_radius": 0.08, "max_height_difference": 0.05, "max_terrain_shift": 0.4,
+}
+
+
+class PlannerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("footstep_planner")
+        p = {name: self.declare_parameter(name, default).value for name, default in PARAMETERS.items()}
+        self._validate(p)
+        self.frame_id: str = p["frame_id"]
+        self.planner_config = PlannerConfig(
+            step_duration=p["step_duration"], step_width=p["step_width"], nominal_com_height=p["nominal_com_height"],
+            measured_height=p["measured_height"], min_com_height=p["min_com_height"],
+            max_com_height=p["max_com_height"], min_speed=p["min_speed"], max_speed=p["max_speed"],
+            min_separation=p["min_separation"], max_step_length=p["max_step_length"],
+            replan=p["replan_mode"] == "every_tick", offset_timing=p["offset_timing"],
+        )
+        self.terrain_config = TerrainConfig(p["foot_radius"], p["max_height_difference"], p["max_terrain_shift"])
+        self.command = CommandFilter(CommandLimits(p["max_speed"], p["reject_speed"], p["cmd_timeout"],
+                                                   p["cmd_deceleration"]))
+        self.com_offset = np.array(p["com_offset"], dtype=float)
+        self.odom_timeout: float = p["odom_timeout"]
+        self.planner: FootstepPlanner | None = None
+        self.terrain: Terrain | None = None
+        self.base: ros_convert.BaseState | None = None
+        self.feet: tuple[np.ndarray, np.ndarray] | None = None
+        self.odom_time = self.feet_time = -np.inf
+        self.start_time = 0.0
+        self.state = "waiting"
+        self._warned: dict[str, float] = {}
+        self.diagnostics = Diagnostics(self, "planner")
+        self.pub_steps = make_publisher(self, "desired_steps")
+        self.pub_markers = make_publisher(self, "planner/markers")
+        self.pub_phase = make_publisher(self, "gait_phase")
+        self.trigger: str = p["trigger"]
+        make_subscription(self, "cmd_vel", self._on_cmd_vel)
+        make_subscription(self, "odom", self._on_odom)
+        make_subscription(self, "feet", self._on_feet)
+        if p["use_height_map"]:
+            make_subscription(self, "height_map", self._on_height_map)
+        if self.trigger == "timer":
+            self.create_timer(1.0 / p["rate"], self.tick)
+        else:
+            self.create_timer(0.1, self._watchdog)
+        self.diagnostics.report("ok", f"waiting for odom and feet (trigger {self.trigger}, {p['replan_mode']})")
+
+    @staticmethod
+    def _validate(p: dict[str, Any]) -> None:
+        """ValueError naming the first bad parameter (the dataclasses check the rest)."""
+        if p["replan_mode"] not in REPLAN_MODES:
+            raise ValueError(f"replan_mode {p['replan_mode']!r} not in {REPLAN_MODES}")
+        if p["trigger"] not in TRIGGERS:
+            raise ValueError(f"trigger {p['trigger']!r} not in {TRIGGERS}")
+        for name in ("step_width", "nominal_com_height", "rate", "odom_timeout", "max_step_length"):
+            if not (np.isfinite(p[name]) and p[name] > 0.0):
+                raise ValueError(f"parameter {name} must be positive, got {p[name]}")
+        if not 0.0 <= p["min_speed"] < p["max_speed"]:
+            raise ValueError("need 0 <= min_speed < max_speed")
+        if not 0.0 <= p["min_separation"] < p["max_step_length"]:
+            raise ValueError("need 0 <= min_separation < max_step_length")
+        if len(p["com_offset"]) != 3 or not np.all(np.isfinite(p["com_offset"])):
+            raise ValueError(f"com_offset must be 3 finite numbers (base frame, m), got {p['com_offset']}")
+        if not p["frame_id"]:
+            raise ValueError("frame_id must not be empty")
+
+    # --- inputs ----------------------------------------------------------------------------
+    def now(self) -> float:
+        """Node clock time, s (sim time under use_sim_time)."""
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _warn(self, key: str, message: str) -> None:
+        """A warning and diagnostics entry, at most once per WARN_PERIOD per key."""
+        stamp = time.monotonic()
+        if stamp - self._warned.get(key, -np.inf) >= WARN_PERIOD:
+            self._warned[key] = stamp
+            self.diagnostics.report("warn", message)
+
+    def _on_cmd_vel(self, msg: Twist) -> None:
+        values = (msg.linear.x, msg.linear.y, msg.linear.z, msg.angular.x, msg.angular.y, msg.angular.z)
+        reason = self.command.receive(values, self.now())
+        if reason is not None:
+            self._warn("cmd_vel", f"cmd_vel rejected: {reason}")
+
+    def _on_odom(self, msg: Odometry) -> None:
+        try:
+            self.base = ros_convert.base_state(msg, self.com_offset, self.frame_id)
+        except ValueError as err:
+            self._warn("odom", f"odom rejected: {err}")
+            return
+        self.odom_time = self.now()
+        if self.trigger == "odom":
+            self.tick()
+
+    def _on_feet(self, msg: PoseArray) -> None:
+        try:
+            self.feet = ros_convert.feet_state(msg, self.frame_id)
+        except ValueError as err:
+            self._warn("feet", f"feet rejected: {err}")
+            return
+        self.feet_time = self.now()
+
+    def _on_height_map(self, msg: Float32MultiArray) -> None:
+        try:
+            terrain = Terrain(ros_convert.height_map(msg), self.terrain_config)
+        except ValueError as err:
+            self._warn("height_map", f"height_map rejected (previous map kept): {err}")
+            return
+        self.terrain = terrain
+        self.diagnostics.report("ok", "height map received", rows=terrain.map.shape[0], cols=terrain.map.shape[1],
+                                resolution=terrain.map.resolution, flat_cells=int(terrain.flat.sum()))
+
+    # --- state -----------------------------------------------------------------------------
+    def _stale_reason(self, now: float) -> str | None:
+        for what, stamp in (("odom", self.odom_time), ("feet", self.feet_time)):
+            if now - stamp > self.odom_timeout:
+                return f"{what} missing" if not np.isfinite(stamp) else f"{what} stale ({now - stamp:.3f} s old)"
+        return None
+
+    def _watchdog(self) -> None:
+        reason = self._stale_reason(self.now())
+        if reason is not None and self.state == "walking":
+            self.state = "stale"
+            self.diagnostics.report("error", f"{reason}: desired steps stopped", timeout=self.odom_timeout)
+
+    def _start_walking(self, now: float) -> None:
+        assert self.base is not None
+        self.planner = FootstepPlanner(self.planner_config, batch=1)
+        self.planner.heading[:] = self.base.yaw  # stepping in place keeps the robot's heading
+        self.start_time = now
+        self.state = "walking"
+        self.diagnostics.report("ok", "walking: gait clock started", start_time=now)
+
+    # --- planning --------------------------------------------------------------------------
+    def tick(self) -> None:
+        """One planner update and its messages (or a stale report)."""
+        now = self.now()
+        if self._stale_reason(now) is not None:
+            self._watchdog()
+            return
+        if self.state != "walking":
+            self._start_walking(now)
+        assert self.base is not None and self.feet is not None and self.planner is not None
+        gait = gait_state(np.array([now - self.start_time]), self.planner_config.step_duration)
+        feet, feet_yaw = self.feet
+        command = self.command.value(now)
+        plan = self.planner.update(gait, self.base.com[None], self.base.com_vel[None], feet[None], feet_yaw[None],
+                                   command[None])
+        plan, _ = place_on_terrain(plan, gait.swing_foot, self.terrain)
+        self._publish(now, gait, plan, command)
+
+    def _publish(self, now: float, gait: Any, plan: Any, command: np.ndarray) -> None:
+        """desired_steps, then markers, then gait_phase (the policy's trigger) last."""
+        stamp = self.get_clock().now().to_msg()
+        steps = ros_convert.steps_message(plan.targets[0], plan.headings[0])
+        steps.header.stamp, steps.header.frame_id = stamp, self.frame_id
+        self.pub_steps.publish(steps)
+        swing = int(gait.swing_foot[0])
+        assert self.base is not None
+        marks = ros_convert.markers(plan.targets[0], plan.headings[0], swing, plan.final_icp[0],
+                                    float(plan.targets[0, 1 - swing, 2]), self.base.com, command)
+        for m in marks.markers:
+            m.header.stamp, m.header.frame_id = stamp, self.frame_id
+        self.pub_markers.publish(marks)
+        stance = gait.stance_mask[0]
+        values = {
+            "stamp": now, "phase": gait.phase[0], "contact_schedule": gait.contact[0], "swing_foot": swing,
+            "step_index": gait.step_index[0], "remaining_time": gait.remaining[0],
+            "step_duration": gait.step_duration, "right_stance": stance[0], "left_stance": stance[1],
+        }
+        phase = Float64MultiArray(data=contract.encode_gait_phase(values))
+        phase.layout.dim = [MultiArrayDimension(label=contract.GAIT_PHASE_LABEL, size=len(values), stride=len(values))]
+        self.pub_phase.publish(phase)
 
 
 def main(args: list[str] | None = None) -> None:
-    run_stub("footstep_planner", "the footstep planner node", args)
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PlannerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
 
 
 if __name__ == "__main__":

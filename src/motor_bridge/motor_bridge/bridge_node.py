@@ -1,12 +1,176 @@
-"""Entry point of `ros2 run motor_bridge motor_bridge` (stub until its issue lands)."""
+"""`ros2 run motor_bridge motor_bridge`: joint_targets -> MIT-protocol CAN frames -> joint_states.
+
+Thin node: parameters, one python-can bus per channel, a CAN thread running
+runner.BridgeLoop at `rate`, the four Trigger services and diagnostics. The logic lives
+in state_machine.BridgeCore (pure); the core is only touched under its lock.
+"""
 
 from __future__ import annotations
 
-from humanoid_common.stub_node import run_stub
+import threading
+import time
+from pathlib import Path
+
+import can
+import numpy as np
+import rclpy
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from humanoid_common import contract
+from humanoid_common.paths import config_file
+from humanoid_common.ros_io import Diagnostics, joint_vector, make_publisher, make_subscription
+from motor_bridge.motor_map import MotorMap, load_motor_map
+from motor_bridge.runner import BridgeLoop
+from motor_bridge.state_machine import BridgeCore, BridgeSettings, Event
+from motor_bridge.transport import open_bus
+
+EVENT_PERIOD = 0.02  # s, how often state changes are forwarded to diagnostics
+THROTTLE = 1.0  # s, at most one report per kind of bad input in this time
+
+
+def declare_config_file(node: Node) -> Path:
+    """The `config_file` parameter ('' = config/motor_bridge.yaml), shared with the emulator."""
+    name = node.declare_parameter("config_file", "").value
+    return Path(name) if name else config_file("motor_bridge.yaml")
+
+
+class MotorBridgeNode(Node):
+    """See the module docstring; raises SystemExit with a message on bad configuration."""
+
+    def __init__(self) -> None:
+        super().__init__("motor_bridge")
+        path = declare_config_file(self)
+        defaults = BridgeSettings()
+        values = {k: float(self.declare_parameter(k, float(getattr(defaults, k))).value)
+                  for k in ("rate", "target_timeout", "motor_timeout", "enable_ramp_time", "damping_kd")}
+        try:
+            self.mmap: MotorMap = load_motor_map(path)
+            settings = BridgeSettings(**values)
+            self.buses = {name: open_bus(spec) for name, spec in self.mmap.buses.items()}
+        except (ValueError, OSError, can.CanError) as err:
+            self.get_logger().fatal(f"motor_bridge cannot start: {err}")
+            raise SystemExit(2) from err
+        self.core = BridgeCore(self.mmap, settings, time.monotonic())
+        self.loop = BridgeLoop(self.core, self.buses)
+        self._index = {n: i for i, n in enumerate(self.mmap.joint_names)}
+        self._diag = Diagnostics(self, "motors")
+        self._last_report: dict[str, float] = {}
+        self._last_bad: dict[str, int] | None = None
+        self._state_pub = make_publisher(self, "joint_states")
+        make_subscription(self, "joint_targets", self._on_targets)
+        for what in ("enable", "damp", "disable", "zero"):
+            name = f"bridge/{what}"
+            assert name in contract.SERVICES
+            self.create_service(Trigger, name, lambda req, res, w=what: self._on_request(w, res))
+        self.create_timer(EVENT_PERIOD, self._forward_events)
+        self.create_timer(1.0 / contract.DIAGNOSTICS_RATE, self._report_counters)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run_can, name="can_loop", daemon=True)
+        self._diag.report("ok", "disabled: motor_bridge started", rate=settings.rate,
+                          buses=", ".join(f"{b.name}={b.interface}:{b.channel}" for b in self.mmap.buses.values()))
+        self._thread.start()
+
+    # --- CAN thread ------------------------------------------------------------------------
+    def _run_can(self) -> None:
+        try:
+            self.loop.run(self._stop, after_cycle=self._publish_state)
+        except Exception as err:  # a bug must not leave the motors commanded by a dead loop unnoticed
+            self.get_logger().fatal(f"CAN loop stopped: {err!r}; the motor firmware goes limp in 25 ms")
+            raise
+
+    def _publish_state(self) -> None:
+        with self.loop.lock:
+            state = self.core.joint_state()
+        if state is None:
+            return
+        q, dq, tau = state
+        msg = JointState(name=list(self.mmap.joint_names), position=q.tolist(), velocity=dq.tolist(),
+                         effort=tau.tolist())
+        if not self.context.ok():  # SIGINT shut the context down before close() stopped this thread
+            self._stop.set()
+            return
+        msg.header.stamp = self.get_clock().now().to_msg()
+        try:
+            self._state_pub.publish(msg)
+        except RCLError:  # the context went away between the check and the publish
+            self._stop.set()
+
+    # --- ROS callbacks ---------------------------------------------------------------------
+    def _on_targets(self, msg: JointState) -> None:
+        now = time.monotonic()
+        try:
+            q = joint_vector(msg, "position", self._index, len(self._index))
+        except ValueError as err:
+            with self.loop.lock:
+                self.core.reject_targets(str(err), now)
+            return
+        with self.loop.lock:
+            self.core.set_targets(np.asarray(q), now)
+
+    def _on_request(self, what: str, response: Trigger.Response) -> Trigger.Response:
+        with self.loop.lock:
+            response.success, response.message = self.core.request(what, time.monotonic())
+        if not response.success:
+            self.get_logger().warning(f"bridge/{what} refused: {response.message}")
+        return response
+
+    def _forward_events(self) -> None:
+        with self.loop.lock:
+            events = self.core.drain_events()
+            state = self.core.state.value
+        for event in events:
+            self._report(event, state)
+
+    def _report(self, event: Event, state: str) -> None:
+        """State changes always; repeated bad input at most once per THROTTLE per kind."""
+        now = time.monotonic()
+        if event.key != "state":
+            if now - self._last_report.get(event.key, -1e9) < THROTTLE:
+                return
+            self._last_report[event.key] = now
+        self._diag.report(event.level, event.message, state=state)
+
+    def _report_counters(self) -> None:
+        """Once a second, a diagnostics entry with the counters if a bad-input counter moved."""
+        with self.loop.lock:
+            counters = dict(self.core.counters.values)
+            state = self.core.state.value
+        bad = {k: v for k, v in counters.items() if k not in ("frames_sent", "replies")}
+        if bad == self._last_bad:
+            return
+        self._last_bad = bad
+        stats = self.loop.stats
+        self._diag.report("error" if state == "fault" else "warn" if any(bad.values()) else "ok",
+                          f"{state}: cycles {stats.cycles}, complete {stats.complete}",
+                          overruns=stats.overruns, **counters)
+
+    def close(self) -> None:
+        """Stop the CAN thread and close the buses (the firmware watchdog then makes the motors limp)."""
+        self._stop.set()
+        self._thread.join(timeout=1.0)
+        for bus in self.buses.values():
+            bus.shutdown()
 
 
 def main(args: list[str] | None = None) -> None:
-    run_stub("motor_bridge", "the CAN motor bridge node", args)
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = MotorBridgeNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
 
 
 if __name__ == "__main__":

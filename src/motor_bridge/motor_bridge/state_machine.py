@@ -124,16 +124,20 @@ class BridgeCore:
         """Joint-space q_des (rad, joint order). NaN/inf -> rejected and damping; else clipped."""
         q = np.asarray(q_des, dtype=float)
         if q.shape != (len(self.mmap.motors),) or not np.all(np.isfinite(q)):
-            self.counters.add("rejected_targets")
-            self._emit("error", "target", f"rejected joint_targets (shape {q.shape}, non-finite or wrong size)")
-            if self.state in (State.ACTIVE, State.ENABLING):
-                self._enter(State.DAMPING, now, "warn", "damping: invalid joint_targets")
+            self.reject_targets(f"shape {q.shape}, non-finite or wrong size", now)
             return
         clipped = self._robot.clamp_to_limits(q)
         if not np.array_equal(clipped, q):
             self.counters.add("clipped_targets")
             self._emit("warn", "clip", "joint_targets outside joint limits, clipped")
         self._target, self._last_target = clipped, now
+
+    def reject_targets(self, reason: str, now: float) -> None:
+        """An invalid joint_targets message (NaN, unknown joint, ...): counted, and damping."""
+        self.counters.add("rejected_targets")
+        self._emit("error", "target", f"rejected joint_targets: {reason}")
+        if self.state in (State.ACTIVE, State.ENABLING):
+            self._enter(State.DAMPING, now, "warn", "damping: invalid joint_targets")
 
     def on_reply(self, bus: str, arbitration_id: int, data: bytes, now: float) -> int | None:
         """A frame received on `bus`; returns the motor index it updated, or None (counted)."""

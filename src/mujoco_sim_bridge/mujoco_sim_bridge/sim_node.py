@@ -89,7 +89,7 @@ class SimBridgeNode(Node):
             self.create_timer(1.0 / self.cfg.sensor_rate, self._realtime_tick)
             self.create_timer(1.0 / contract.DIAGNOSTICS_RATE, self._report_rate)
         elif mode == "lockstep":
-            self._last_advance = time.monotonic()
+            self._last_target_wall = time.monotonic()
             self.create_timer(self.robot.policy_dt, self._lockstep_watch)
         self.get_logger().info(f"timing mode {mode}, terrain {self.cfg.sim.terrain.kind}, robot held in the harness")
 
@@ -112,7 +112,8 @@ class SimBridgeNode(Node):
                          state=self.sim.state.value, sim_time=f"{self.sim.time:.3f}", real_time_factor=f"{rtf:.3f}")
 
     def _lockstep_watch(self) -> None:
-        if time.monotonic() - self._last_advance >= self.cfg.lockstep_timeout:
+        # no joint_targets for lockstep_timeout: carry on at one period per tick (about real time)
+        if time.monotonic() - self._last_target_wall >= self.cfg.lockstep_timeout:
             self.advance(self.sim.steps_per_policy)
 
     def run_fast(self, executor: SingleThreadedExecutor) -> None:
@@ -126,7 +127,6 @@ class SimBridgeNode(Node):
     def advance(self, steps: int) -> None:
         """Step physics, publish, report state changes."""
         self.sim.step(steps)
-        self._last_advance = time.monotonic()
         self.publish_sensors()
         self._report_state()
 
@@ -171,6 +171,7 @@ class SimBridgeNode(Node):
             self._warn("joint_targets", f"joint_targets rejected, keeping the last valid: {err}")
         self._report_state()
         if self.cfg.timing_mode == "lockstep":
+            self._last_target_wall = time.monotonic()
             self.advance(self.sim.steps_per_policy)
 
     def _on_push(self, msg: Any) -> None:

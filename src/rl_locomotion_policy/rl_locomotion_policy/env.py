@@ -83,7 +83,8 @@ class StepTrackingEnv:
         self.jac = self.robot.motor_from_joint
         self.planner = FootstepPlanner(PlannerConfig(step_duration=self.robot.step_duration,
                                                      step_width=self.robot.step_width), self.num_envs)
-        self.hip_indices = np.array([i for i, n in enumerate(self.robot.joint_names) if "hip_yaw" in n or "hip_abad" in n])
+        names = self.robot.joint_names
+        self.hip_indices = np.array([i for i, n in enumerate(names) if "hip_yaw" in n or "hip_abad" in n])
         self._noise = self._noise_vector()
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long)
         self.state = np.tile(self._init_state, (self.num_envs, 1))
@@ -265,7 +266,7 @@ class StepTrackingEnv:
         state = self.robot_state()
         terminated = self._terminated(state) & ~bad
         time_out = self.episode_length_buf.numpy() >= self.max_episode_length
-        prev_state, gait, plan = self._last
+        _, gait, plan = self._last
         inputs = RewardInputs(
             state=state, target_height=self.robot.base_height, target_heading=plan.command_heading.copy(),
             command=self.command.copy(), contact_schedule=gait.contact, contacts=self.contacts(),

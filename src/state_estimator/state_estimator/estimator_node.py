@@ -1,12 +1,311 @@
-"""Entry point of `ros2 run state_estimator state_estimator` (stub until its issue lands)."""
+"""The state_estimator node (`ros2 run state_estimator state_estimator`): a thin shell.
+
+Subscribes imu/data (one filter update per sample), joint_states (latest, mapped by name)
+and gait_phase (latest); publishes odom, feet and diagnostics; serves estimator/reset.
+All estimation lives in the pure core (estimator.py, kalman.py, kinematics.py, trust.py).
+
+Frames and conventions (humanoid_common.contract):
+- odom: nav_msgs/Odometry, header.frame_id "odom", child_frame_id "base_link". The pose is
+  the base in odom. The TWIST IS EXPRESSED IN THE ODOM FRAME (linear: world velocity of the
+  base origin; angular: R w_body), not in the child frame as REP-105 suggests: the planner
+  and the policy use the world-frame velocity, and the body-frame angular velocity is the
+  gyro in imu/data. Covariances: position/velocity from the filter, orientation/rate from
+  the IMU message (or the orientation_variance / angular_velocity_variance parameters).
+- feet: geometry_msgs/PoseArray in odom, [right, left] sole poses: position = the filter's
+  foot states, orientation = the sole's heading only (yaw quaternion).
+- Base height above the stance foot = odom z - the trusted foot's z (in diagnostics too).
+- Without gait_phase (or older than gait_phase_timeout) both feet are trusted: the robot is
+  assumed standing. A walking robot must run the planner.
+"""
 
 from __future__ import annotations
 
-from humanoid_common.stub_node import run_stub
+import math
+from typing import Any
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Pose, PoseArray
+from nav_msgs.msg import Odometry
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from std_srvs.srv import Trigger
+
+from humanoid_common import contract
+from humanoid_common.robot import load_robot_config
+from humanoid_common.ros_io import Diagnostics, joint_vector, make_publisher, make_subscription, stamp_to_sec
+from state_estimator.estimator import BaseStateEstimator, Estimate, EstimatorConfig
+from state_estimator.inputs import RejectCounter, imu_problem, stamp_problem
+from state_estimator.kalman import KalmanConfig, kalman_config_from_dict
+from state_estimator.kinematics import LegKinematics, quat_to_matrix
+from state_estimator.trust import BOTH_TRUSTED, extrapolate_phase, foot_trust
+
+NODE_PARAMETERS: dict[str, float] = {
+    "imu_timeout": 0.05,
+    "joint_timeout": 0.05,
+    "gait_phase_timeout": 0.2,
+    "gait_phase_max_extrapolation": 0.05,
+    "max_stamp_age": 0.5,
+    "warn_period": 1.0,
+    "orientation_variance": 1e-4,
+    "angular_velocity_variance": 1e-4,
+    "trust_window": 0.2,
+    "contact_height_threshold": 0.05,
+    "ground_height": 0.0,
+}
+WATCHDOG_PERIOD = 0.01  # s: how often the IMU timeout is checked
+
+
+def yaw_pose(position: np.ndarray, heading: float) -> Pose:
+    """Pose at position (3,) m with only a yaw rotation (rad)."""
+    pose = Pose()
+    pose.position.x, pose.position.y, pose.position.z = (float(v) for v in position)
+    pose.orientation.z, pose.orientation.w = math.sin(0.5 * heading), math.cos(0.5 * heading)
+    return pose
+
+
+def imu_covariance(values: Any, default: float) -> np.ndarray:
+    """(3, 3) covariance from an Imu covariance field; default * I when unknown (-1 or all 0)."""
+    cov = np.asarray(values, dtype=float).reshape(3, 3)
+    if cov[0, 0] < 0.0 or not np.any(cov) or not np.all(np.isfinite(cov)):
+        return default * np.eye(3)
+    return cov
+
+
+def odometry(est: Estimate, stamp: Any, orientation_cov: np.ndarray, gyro_cov_body: np.ndarray) -> Odometry:
+    """nav_msgs/Odometry of an estimate; the twist is in the odom frame (see module doc)."""
+    msg = Odometry()
+    msg.header.stamp = stamp
+    msg.header.frame_id = contract.FRAME_ODOM
+    msg.child_frame_id = contract.FRAME_BASE
+    p, (w, x, y, z) = est.position.tolist(), est.orientation.tolist()
+    msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = p
+    o = msg.pose.pose.orientation
+    o.x, o.y, o.z, o.w = x, y, z, w
+    pose_cov = np.zeros((6, 6))
+    pose_cov[:3, :3], pose_cov[3:, 3:] = est.position_cov, orientation_cov
+    msg.pose.covariance = pose_cov.ravel().tolist()
+    v, omega = est.velocity.tolist(), est.angular_velocity_world.tolist()
+    msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.linear.z = v
+    msg.twist.twist.angular.x, msg.twist.twist.angular.y, msg.twist.twist.angular.z = omega
+    rot = quat_to_matrix(est.orientation)
+    twist_cov = np.zeros((6, 6))
+    twist_cov[:3, :3], twist_cov[3:, 3:] = est.velocity_cov, rot @ gyro_cov_body @ rot.T  # body -> odom axes
+    msg.twist.covariance = twist_cov.ravel().tolist()
+    return msg
+
+
+def feet_poses(est: Estimate, stamp: Any) -> PoseArray:
+    """geometry_msgs/PoseArray [right, left] in odom."""
+    msg = PoseArray()
+    msg.header.stamp = stamp
+    msg.header.frame_id = contract.FRAME_ODOM
+    msg.poses = [yaw_pose(est.feet_position[k], float(est.feet_heading[k])) for k in range(2)]
+    return msg
+
+
+class StateEstimatorNode(Node):
+    """Parameters, subscriptions, publishing and the safety states around the core.
+
+    States: waiting (no IMU or no joint_states yet), running, imu_timeout (no IMU for
+    imu_timeout: nothing published), stale_joints (joint_states too old: nothing published).
+    """
+
+    def __init__(self) -> None:
+        super().__init__("state_estimator")
+        self._p = self._declare_parameters()
+        robot = load_robot_config()
+        self._names = robot.joint_names
+        self._index_of = {name: i for i, name in enumerate(robot.joint_names)}
+        self._step_duration = robot.step_duration
+        self._estimator = BaseStateEstimator(LegKinematics(robot.model_path, robot.joint_names), self._config())
+        self.rejects = RejectCounter()
+        self.state = "waiting"
+        self._last_imu_stamp: float | None = None
+        self._last_imu_rx: float | None = None
+        self._last_joint_stamp: float | None = None
+        self._joints: tuple[float, np.ndarray, np.ndarray] | None = None  # stamp, q, qd
+        self._gait: tuple[float, dict[str, float]] | None = None  # receive time, fields
+        self._gait_source = "none (both feet trusted)"
+        self._last: Estimate | None = None
+        self._odom_pub = make_publisher(self, "odom")
+        self._feet_pub = make_publisher(self, "feet")
+        self._summary_pub = make_publisher(self, "diagnostics")
+        self._diag = Diagnostics(self, "estimator")
+        make_subscription(self, "imu/data", self._on_imu)
+        make_subscription(self, "joint_states", self._on_joints)
+        make_subscription(self, "gait_phase", self._on_gait_phase)
+        self.create_service(Trigger, "estimator/reset", self._on_reset)
+        self.create_timer(WATCHDOG_PERIOD, self._watchdog)
+        self.create_timer(1.0 / contract.DIAGNOSTICS_RATE, self._publish_summary)
+        self.get_logger().info(
+            f"state estimator ready: imu/data + joint_states + gait_phase -> odom, feet "
+            f"(imu_timeout {self._p['imu_timeout']} s, contact check {self._p['contact_height_threshold']} m)"
+        )
+
+    # --- parameters ----------------------------------------------------------------------
+    def _declare_parameters(self) -> dict[str, float]:
+        values = {name: float(self.declare_parameter(name, default).value) for name, default in NODE_PARAMETERS.items()}
+        defaults = KalmanConfig()
+        kalman = {
+            f.name: float(self.declare_parameter(f"kalman.{f.name}", float(getattr(defaults, f.name))).value)
+            for f in KalmanConfig.__dataclass_fields__.values()
+        }
+        values.update({f"kalman.{k}": v for k, v in kalman.items()})
+        for key in ("imu_timeout", "joint_timeout", "gait_phase_timeout", "trust_window"):
+            if not values[key] > 0.0:
+                raise ValueError(f"parameter {key} must be > 0, got {values[key]}")
+        return values
+
+    def _config(self) -> EstimatorConfig:
+        kalman = kalman_config_from_dict({k[len("kalman."):]: v for k, v in self._p.items() if k.startswith("kalman.")})
+        return EstimatorConfig(kalman=kalman, contact_height_threshold=self._p["contact_height_threshold"],
+                               ground_height=self._p["ground_height"])
+
+    # --- helpers ---------------------------------------------------------------------------
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _reject(self, source: str, reason: str, detail: str = "") -> None:
+        count = self.rejects.add(source, reason)
+        self.get_logger().warning(
+            f"rejected {source} sample ({reason}{': ' + detail if detail else ''}); {count} so far",
+            throttle_duration_sec=self._p["warn_period"],
+        )
+
+    def _set_state(self, state: str, level: str, message: str) -> None:
+        if state != self.state:
+            self.state = state
+            self._diag.report(level, message, state=state, rejected=self.rejects.total)
+
+    def _trust(self, now: float) -> np.ndarray:
+        """Schedule trust from the latest gait phase, or both feet (standing fallback)."""
+        if self._gait is None or now - self._gait[0] > self._p["gait_phase_timeout"]:
+            self._gait_source = "none (both feet trusted)"
+            return BOTH_TRUSTED.copy()
+        rx, fields = self._gait
+        step = fields["step_duration"] if fields["step_duration"] > 0.0 else self._step_duration
+        phase = extrapolate_phase(fields["phase"], now - rx, step, self._p["gait_phase_max_extrapolation"])
+        self._gait_source = "gait_phase"
+        return foot_trust(phase, fields["right_stance"] > 0.5, fields["left_stance"] > 0.5, self._p["trust_window"])
+
+    # --- callbacks -------------------------------------------------------------------------
+    def _on_joints(self, msg: Any) -> None:
+        stamp = stamp_to_sec(msg.header.stamp)
+        problem = stamp_problem(stamp, self._last_joint_stamp, self._now(), self._p["max_stamp_age"])
+        if problem:
+            self._reject("joint_states", problem)
+            return
+        try:
+            q = joint_vector(msg, "position", self._index_of, len(self._names))
+            qd = joint_vector(msg, "velocity", self._index_of, len(self._names))
+        except ValueError as err:
+            self._reject("joint_states", "bad_joints", str(err))
+            return
+        self._last_joint_stamp = stamp
+        self._joints = (stamp, q, qd)
+
+    def _on_gait_phase(self, msg: Any) -> None:
+        label = msg.layout.dim[0].label if msg.layout.dim else contract.GAIT_PHASE_LABEL
+        try:
+            fields = contract.decode_gait_phase(list(msg.data), label)
+        except ValueError as err:
+            self._reject("gait_phase", "bad_layout", str(err))
+            return
+        if not all(math.isfinite(v) for v in fields.values()):
+            self._reject("gait_phase", "non_finite")
+            return
+        self._gait = (self._now(), fields)
+
+    def _on_imu(self, msg: Any) -> None:
+        now, stamp = self._now(), stamp_to_sec(msg.header.stamp)
+        o, g, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
+        quat, gyro, accel = (o.w, o.x, o.y, o.z), (g.x, g.y, g.z), (a.x, a.y, a.z)
+        problem = imu_problem(quat, gyro, accel) or stamp_problem(
+            stamp, self._last_imu_stamp, now, self._p["max_stamp_age"])
+        if problem:
+            self._reject("imu", problem)
+            return
+        dt = None if self._last_imu_stamp is None else stamp - self._last_imu_stamp
+        self._last_imu_stamp, self._last_imu_rx = stamp, now
+        if dt is None or dt > self._p["imu_timeout"]:
+            self._estimator.reset(keep_position=True)  # start again from the kinematics, never from a stale state
+        if self._joints is None:
+            self._set_state("waiting", "warn", "waiting for joint_states")
+            return
+        if stamp - self._joints[0] > self._p["joint_timeout"]:
+            self._set_state("stale_joints", "error", "joint_states stale: not publishing")
+            self._estimator.reset(keep_position=True)
+            return
+        self._update(msg, dt, quat, gyro, accel, now)
+
+    def _update(self, msg: Any, dt: float | None, quat: tuple, gyro: tuple, accel: tuple, now: float) -> None:
+        _, q, qd = self._joints  # type: ignore[misc]
+        try:
+            est = self._estimator.update(dt or 0.0, np.array(quat), np.array(gyro), np.array(accel), q, qd,
+                                         self._trust(now))
+        except ValueError as err:
+            self._reject("estimator", "bad_input", str(err))
+            return
+        if est.status in ("repaired", "reset"):
+            health = self._estimator.filter.health
+            self._diag.report("warn", f"covariance {est.status}", asymmetry_repairs=health.asymmetry_repairs,
+                              definiteness_repairs=health.definiteness_repairs, resets=health.resets)
+        was = self.state
+        self._set_state("running", "ok", "estimating" if was == "waiting" else f"estimating again after {was}")
+        self._odom_pub.publish(odometry(est, msg.header.stamp,
+                                        imu_covariance(msg.orientation_covariance, self._p["orientation_variance"]),
+                                        imu_covariance(msg.angular_velocity_covariance,
+                                                       self._p["angular_velocity_variance"])))
+        self._feet_pub.publish(feet_poses(est, msg.header.stamp))
+        self._last = est
+
+    def _watchdog(self) -> None:
+        if self._last_imu_rx is None or self.state in ("imu_timeout", "waiting"):
+            return
+        silent = self._now() - self._last_imu_rx
+        if silent > self._p["imu_timeout"]:
+            self._estimator.reset(keep_position=True)
+            self._set_state("imu_timeout", "error", f"no imu/data for {silent * 1e3:.0f} ms: not publishing")
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self._estimator.reset(keep_position=False)
+        self._diag.report("ok", "reset requested: re-initialising at the next IMU sample", state=self.state)
+        response.success, response.message = True, "filter re-initialises at the next IMU sample (odom origin)"
+        return response
+
+    def _publish_summary(self) -> None:
+        """Periodic status (1 Hz, not logged): state, counters, trust, base height."""
+        levels = {"running": DiagnosticStatus.OK, "waiting": DiagnosticStatus.WARN}
+        level = levels.get(self.state, DiagnosticStatus.ERROR)
+        health = self._estimator.filter.health
+        values = {"state": self.state, "updates": self._estimator.updates, "rejected": self.rejects.total,
+                  **self.rejects.counts, "gait": self._gait_source,
+                  "asymmetry_repairs": health.asymmetry_repairs,
+                  "definiteness_repairs": health.definiteness_repairs, "resets": health.resets}
+        if self._last is not None:
+            values.update(trust=np.round(self._last.trust, 3).tolist(), base_height=round(self._last.base_height, 4))
+        status = DiagnosticStatus(level=level, name=f"{self.get_name()}: summary", message=self.state,
+                                  hardware_id=self.get_name(),
+                                  values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._summary_pub.publish(array)
 
 
 def main(args: list[str] | None = None) -> None:
-    run_stub("state_estimator", "the state estimator node", args)
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = StateEstimatorNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
 
 
 if __name__ == "__main__":
