@@ -115,5 +115,11 @@ class Diagnostics:
         array = DiagnosticArray(status=[status])
         array.header.stamp = self._node.get_clock().now().to_msg()
         self._pub.publish(array)
-        log = {"ok": self._node.get_logger().info, "warn": self._node.get_logger().warning}
-        log.get(level, self._node.get_logger().error)(message)
+        # one call site per severity: rclpy raises if a call site's severity changes
+        logger = self._node.get_logger()
+        if level == "ok":
+            logger.info(message)
+        elif level == "warn":
+            logger.warning(message)
+        else:
+            logger.error(message)
