@@ -167,7 +167,7 @@ class SimBridgeNode(Node):
         try:
             q = ros_io.joint_vector(msg, "position", self._index, self.robot.num_joints)
             self.sim.set_targets(q)
-        except (ValueError, TargetError) as err:
+        except (ValueError, TypeError, TargetError) as err:
             self._warn("joint_targets", f"joint_targets rejected, keeping the last valid: {err}")
         self._report_state()
         if self.cfg.timing_mode == "lockstep":

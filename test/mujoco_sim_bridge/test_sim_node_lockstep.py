@@ -1,0 +1,68 @@
+"""End to end: the sim_bridge node as its own process in lockstep, driven over ROS."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from humanoid_common import ros_io
+from humanoid_common.paths import config_file
+from humanoid_common.robot import load_robot_config
+
+ROBOT = load_robot_config()
+
+
+def _states(diagnostics: list[DiagnosticArray]) -> list[str]:
+    return [kv.value for d in diagnostics for s in d.status for kv in s.values if kv.key == "state"]
+
+
+def test_lockstep_node_advances_one_period_per_target_and_damps_when_targets_stop(
+    start_node: Any, probe: Any
+) -> None:
+    node = start_node(
+        "mujoco_sim_bridge", "sim_bridge",
+        ros_args=["--params-file", str(config_file("mujoco_sim_bridge.yaml")),
+                  "-p", "timing_mode:=lockstep", "-p", "lockstep_timeout:=1.0"],
+    )
+    joints: list[JointState] = []
+    clocks: list[Clock] = []
+    diagnostics: list[DiagnosticArray] = []
+    ros_io.make_subscription(probe.node, "joint_states", joints.append)
+    ros_io.make_subscription(probe.node, "clock", clocks.append)
+    ros_io.make_subscription(probe.node, "diagnostics", diagnostics.append)
+    targets = ros_io.make_publisher(probe.node, "joint_targets")
+    for topic in ("joint_states", "clock", "diagnostics"):
+        probe.wait_for_publishers(topic, timeout=30.0)
+    probe.wait_for_subscribers("joint_targets", timeout=30.0)
+    assert node.alive(), node.log()
+
+    def stamp(msg: JointState) -> float:
+        return ros_io.stamp_to_sec(msg.header.stamp)
+
+    for _ in range(5):
+        seen = len(joints)
+        last = stamp(joints[-1]) if joints else None
+        targets.publish(JointState(name=list(ROBOT.joint_names), position=ROBOT.q_ref.tolist()))
+        probe.spin_until(lambda n=seen: len(joints) > n, 10.0, "joint_states after a target")
+        if last is not None:
+            # one policy period per target (the 1 s lockstep timeout never fires here)
+            assert stamp(joints[-1]) - last == pytest.approx(0.01, abs=1e-6)
+    probe.spin_until(lambda: "running" in _states(diagnostics), 10.0, "diagnostics: running")
+    probe.spin_until(
+        lambda: bool(clocks) and ros_io.stamp_to_sec(clocks[-1].clock) >= stamp(joints[-1]), 10.0, "clock to advance"
+    )
+    assert list(joints[-1].name) == list(ROBOT.joint_names) and len(joints[-1].effort) == 10
+
+    # a bad target is rejected with a warning, not a crash
+    targets.publish(JointState(name=["nope"], position=[0.0]))
+    probe.spin_until(
+        lambda: any("rejected" in s.message for d in diagnostics for s in d.status), 10.0, "a rejection warning"
+    )
+    # targets stop: after the wall-clock timeout it carries on, and 100 ms of sim time later damps
+    probe.spin_until(lambda: "damping" in _states(diagnostics), 15.0, "diagnostics: damping")
+    assert node.alive(), node.log()
+
