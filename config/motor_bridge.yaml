@@ -6,7 +6,7 @@
     # --- node (motor_bridge) ---
     rate: 500.0                 # Hz, one command per motor per cycle (firmware watchdog: 25 ms)
     target_timeout: 0.1         # s without joint_targets (once they flowed) -> damping
-    motor_timeout: 0.05         # s without a reply from a motor (not disabled) -> fault
+    motor_timeout: 0.1          # s without a reply from a motor (not disabled) -> fault
     enable_ramp_time: 2.0       # s, enabling ramps from the measured pose to q_ref
     damping_kd: 1.0             # N m s / rad per motor in damping and fault (Kp = 0)
     # --- node (motor_emulator) ---

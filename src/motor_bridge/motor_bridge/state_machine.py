@@ -45,7 +45,7 @@ class BridgeSettings:
 
     rate: float = 500.0  # Hz
     target_timeout: float = 0.1  # s
-    motor_timeout: float = 0.05  # s
+    motor_timeout: float = 0.1  # s
     enable_ramp_time: float = 2.0  # s
     damping_kd: float = 1.0  # N m s / rad
     master_id: int = 0  # CAN id of the host

@@ -1,0 +1,87 @@
+"""End to end: motor_bridge and motor_emulator as separate processes, every frame on 127.0.0.1."""
+
+from __future__ import annotations
+
+import socket
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from humanoid_common.robot import load_robot_config
+from humanoid_common.ros_io import make_publisher, make_subscription
+from motor_bridge.motor_map import read_parameters
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+
+def free_udp_ports(n: int) -> list[int]:
+    """n loopback UDP ports free right now (bound to port 0, then released)."""
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
+    try:
+        for s in socks:
+            s.bind(("127.0.0.1", 0))
+        return [s.getsockname()[1] for s in socks]
+    finally:
+        for s in socks:
+            s.close()
+
+
+def private_config(tmp_path: Path) -> Path:
+    """config/motor_bridge.yaml with this test's own ports (tests may run side by side)."""
+    params = read_parameters()
+    ports = free_udp_ports(2 * len(params["buses"]))
+    for k, bus in enumerate(params["buses"].values()):
+        bus["channel"] = f"{ports[2 * k]}:{ports[2 * k + 1]}"
+    params["enable_ramp_time"] = 0.3
+    # This machine is shared (2 cores, load ~6): a starved emulator must not fault the bridge
+    # mid-test; the fault on a silent motor is covered by test_state_machine in simulated time.
+    params["motor_timeout"] = 0.5
+    path = tmp_path / "motor_bridge.yaml"
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}), encoding="utf-8")
+    return path
+
+
+def test_joint_states_flow_and_target_timeout_damps(start_node, probe, tmp_path: Path) -> None:
+    config = private_config(tmp_path)
+    ros_args = ["--params-file", str(config), "-p", f"config_file:={config}"]
+    emulator = start_node("motor_bridge", "motor_emulator", ros_args=ros_args)
+    bridge = start_node("motor_bridge", "motor_bridge", ros_args=ros_args)
+    robot = load_robot_config()
+    states: list[JointState] = []
+    messages: list[str] = []
+    make_subscription(probe.node, "joint_states", states.append)
+    probe.node.create_subscription(DiagnosticArray, "diagnostics",
+                                   lambda m: messages.extend(s.message for s in m.status), 50)
+    targets = make_publisher(probe.node, "joint_targets")
+    probe.wait_for_publishers("joint_states")
+    probe.spin_until(lambda: len(states) >= 20, 15.0, "20 joint_states")
+    assert tuple(states[-1].name) == robot.joint_names and len(states[-1].position) == 10
+
+    enable = probe.node.create_client(Trigger, "bridge/enable")
+    assert probe.call(enable, Trigger.Request()).success
+    probe.spin_until(lambda: any(m.startswith("active") for m in messages), 10.0, "the active state")
+
+    probe.wait_for_subscribers("joint_targets")
+    target = JointState(name=list(robot.joint_names), position=robot.q_ref.tolist())
+    start, last = time.monotonic(), -1.0
+
+    def publish_for_a_while() -> bool:
+        nonlocal last
+        now = time.monotonic()
+        if now - last >= 0.01:  # 100 Hz like the policy, well inside the 100 ms target timeout
+            targets.publish(target)
+            last = now
+        return now - start >= 0.4
+
+    probe.spin_until(publish_for_a_while, 5.0, "targets published")
+    assert not any(m.startswith("damping") for m in messages), messages
+    probe.spin_until(lambda: any(m.startswith("damping: no joint_targets") for m in messages), 5.0,
+                     f"damping after the targets stopped (diagnostics so far: {messages})")
+    n = len(states)
+    probe.spin_until(lambda: len(states) > n + 10, 5.0, "joint_states while damping")
+    assert bridge.alive() and emulator.alive(), bridge.log() + emulator.log()
