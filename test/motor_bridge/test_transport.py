@@ -1,0 +1,69 @@
+"""UDP-loopback python-can bus: frames survive the trip, bad datagrams are dropped, nothing leaves 127.0.0.1."""
+
+from __future__ import annotations
+
+import socket
+
+import can
+import pytest
+
+from motor_bridge.motor_map import BusSpec
+from motor_bridge.transport import (
+    LOOPBACK,
+    UdpLoopbackBus,
+    mirror_channel,
+    open_bus,
+    pack_frame,
+    parse_channel,
+    unpack_frame,
+)
+
+
+def test_pack_unpack_round_trip() -> None:
+    msg = can.Message(arbitration_id=0x7FF, is_extended_id=False, data=bytes(range(8)))
+    back = unpack_frame(pack_frame(msg), 1.0)
+    assert back is not None and back.arbitration_id == 0x7FF and bytes(back.data) == bytes(range(8))
+    assert not back.is_extended_id and back.dlc == 8
+
+
+@pytest.mark.parametrize("datagram", [b"", b"\x01\x00", pack_frame(can.Message(data=b"\x01\x02"))[:-1],
+                                      b"\x01\x00\x00\x00\x00\x09" + bytes(9)])
+def test_malformed_datagrams_are_not_frames(datagram: bytes) -> None:
+    assert unpack_frame(datagram, 0.0) is None
+
+
+def test_channels() -> None:
+    assert parse_channel("47100:47101") == (47100, 47101)
+    assert mirror_channel("udp_loopback", "47100:47101") == "47101:47100"
+    assert mirror_channel("socketcan", "can0") == "can0"
+    with pytest.raises(ValueError, match="LOCAL_PORT:REMOTE_PORT"):
+        parse_channel("can0")
+
+
+def test_two_processes_worth_of_buses_talk_over_loopback_only() -> None:
+    a = UdpLoopbackBus("0:1")  # bind an ephemeral port first, then point the pair at each other
+    port_a = a.local_port
+    a.shutdown()
+    b = open_bus(BusSpec("can0", "udp_loopback", f"0:{port_a}"))
+    a = open_bus(BusSpec("can0", "udp_loopback", f"{port_a}:{b.local_port}"))
+    try:
+        assert a._sock.getsockname()[0] == LOOPBACK and a._dest[0] == LOOPBACK
+        a.send(can.Message(arbitration_id=3, is_extended_id=False, data=b"\x01\x02\x03"))
+        msg = b.recv(timeout=1.0)
+        assert msg is not None and msg.arbitration_id == 3 and bytes(msg.data) == b"\x01\x02\x03"
+        # garbage sent to the bus's port is dropped and counted, not delivered
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as raw:
+            raw.sendto(b"\xff", (LOOPBACK, b.local_port))
+        assert b.recv(timeout=0.2) is None and b.dropped == 1
+    finally:
+        a.shutdown()
+        b.shutdown()
+
+
+def test_port_in_use_is_an_initialisation_error() -> None:
+    a = UdpLoopbackBus("0:1")
+    try:
+        with pytest.raises(can.CanInitializationError, match="cannot bind"):
+            UdpLoopbackBus(f"{a.local_port}:1")
+    finally:
+        a.shutdown()
