@@ -1,0 +1,33 @@
+"""Input checks of the node as pure functions."""
+
+from __future__ import annotations
+
+import math
+
+from state_estimator.inputs import RejectCounter, imu_problem, stamp_problem
+
+
+def test_stamps_must_increase_and_be_recent() -> None:
+    assert stamp_problem(10.0, None, 10.01, 0.5) is None
+    assert stamp_problem(10.0, 10.0, 10.01, 0.5) == "out_of_order"
+    assert stamp_problem(9.9, 10.0, 10.01, 0.5) == "out_of_order"
+    assert stamp_problem(9.0, 8.0, 10.0, 0.5) == "stale"
+    assert stamp_problem(9.0, 8.0, 10.0, 0.0) is None  # age check disabled
+    assert stamp_problem(math.nan, None, 10.0, 0.5) == "bad_stamp"
+
+
+def test_imu_values_must_be_finite_and_the_quaternion_a_rotation() -> None:
+    ok = ((1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 9.81))
+    assert imu_problem(*ok) is None
+    assert imu_problem((1.0, 0.0, 0.0, 0.0), (math.nan, 0.0, 0.0), (0.0, 0.0, 9.81)) == "non_finite"
+    assert imu_problem((1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, math.inf, 9.81)) == "non_finite"
+    assert imu_problem((0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 9.81)) == "bad_quaternion"
+
+
+def test_reject_counter_counts_per_source_and_reason() -> None:
+    counter = RejectCounter()
+    counter.add("imu", "non_finite")
+    assert counter.add("imu", "non_finite") == 2
+    counter.add("joint_states", "bad_joints")
+    assert counter.counts == {"imu.non_finite": 2, "joint_states.bad_joints": 1}
+    assert counter.total == 3
