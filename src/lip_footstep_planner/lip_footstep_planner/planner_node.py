@@ -34,8 +34,8 @@ from humanoid_common import contract
 from humanoid_common.ros_io import Diagnostics, make_publisher, make_subscription
 from lip_footstep_planner import ros_convert
 from lip_footstep_planner.command import CommandFilter, CommandLimits
-from lip_footstep_planner.gait import gait_state
-from lip_footstep_planner.planner import FootstepPlanner, PlannerConfig
+from lip_footstep_planner.gait import GaitState, gait_state
+from lip_footstep_planner.planner import FootstepPlanner, PlannerConfig, StepPlan
 from lip_footstep_planner.terrain import Terrain, TerrainConfig, place_on_terrain
 
 REPLAN_MODES = ("step_start", "every_tick")
@@ -130,7 +130,7 @@ class PlannerNode(Node):
         values = (msg.linear.x, msg.linear.y, msg.linear.z, msg.angular.x, msg.angular.y, msg.angular.z)
         reason = self.command.receive(values, self.now())
         if reason is not None:
-            self._warn("cmd_vel", f"cmd_vel rejected: {reason}")
+            self._warn(f"cmd_vel {reason.split()[0]}", f"cmd_vel rejected: {reason}")  # throttled per kind
 
     def _on_odom(self, msg: Odometry) -> None:
         try:
@@ -184,7 +184,8 @@ class PlannerNode(Node):
     # --- planning --------------------------------------------------------------------------
     def tick(self) -> None:
         """One planner update and its messages (or a stale report)."""
-        now = self.now()
+        clock_now = self.get_clock().now()
+        now = clock_now.nanoseconds * 1e-9
         if self._stale_reason(now) is not None:
             self._watchdog()
             return
@@ -197,11 +198,10 @@ class PlannerNode(Node):
         plan = self.planner.update(gait, self.base.com[None], self.base.com_vel[None], feet[None], feet_yaw[None],
                                    command[None])
         plan, _ = place_on_terrain(plan, gait.swing_foot, self.terrain)
-        self._publish(now, gait, plan, command)
+        self._publish(clock_now.to_msg(), now, gait, plan, command)
 
-    def _publish(self, now: float, gait: Any, plan: Any, command: np.ndarray) -> None:
-        """desired_steps, then markers, then gait_phase (the policy's trigger) last."""
-        stamp = self.get_clock().now().to_msg()
+    def _publish(self, stamp: Any, now: float, gait: GaitState, plan: StepPlan, command: np.ndarray) -> None:
+        """desired_steps, then markers, then gait_phase (the policy's trigger) last; stamp = now (s)."""
         steps = ros_convert.steps_message(plan.targets[0], plan.headings[0])
         steps.header.stamp, steps.header.frame_id = stamp, self.frame_id
         self.pub_steps.publish(steps)

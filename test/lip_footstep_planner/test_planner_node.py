@@ -1,0 +1,212 @@
+"""The footstep planner node as a separate process: outputs, frames, bad input, stale odometry."""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import Pose, PoseArray, Twist
+from nav_msgs.msg import Odometry
+from std_msgs.msg import Float32MultiArray, MultiArrayDimension
+
+from humanoid_common import contract
+from humanoid_common.ros_io import make_publisher, make_subscription, stamp_to_sec
+
+pytestmark = pytest.mark.ros
+
+FEET = ((0.0, -0.12, 0.0), (0.0, 0.12, 0.0))  # right, left soles, odom frame
+
+
+class Harness:
+    """The probe's side of the graph: inputs published at 100 Hz, outputs recorded in arrival order."""
+
+    def __init__(self, probe: Any) -> None:
+        self.probe = probe
+        node = probe.node
+        self.pubs = {name: make_publisher(node, name) for name in ("cmd_vel", "odom", "feet", "height_map")}
+        self.received: list[tuple[str, Any]] = []
+        for name in ("desired_steps", "gait_phase", "planner/markers", "diagnostics"):
+            make_subscription(node, name, lambda msg, n=name: self.received.append((n, msg)))
+        self.odom_on = True
+        self.feet_poses = 2
+        node.create_timer(0.01, self.publish_state)
+
+    def publish_state(self) -> None:
+        if self.odom_on:
+            self.publish_odom()
+        self.publish_feet()
+
+    def publish_odom(self) -> None:
+        odom = Odometry()
+        odom.header.frame_id, odom.child_frame_id = contract.FRAME_ODOM, contract.FRAME_BASE
+        odom.pose.pose.position.z = 0.62
+        odom.pose.pose.orientation.w = 1.0
+        self.pubs["odom"].publish(odom)
+
+    def publish_feet(self) -> None:
+        feet = PoseArray()
+        feet.header.frame_id = contract.FRAME_ODOM
+        for k in range(self.feet_poses):
+            p = Pose()
+            p.position.x, p.position.y, p.position.z = FEET[k % 2]
+            p.orientation.w = 1.0
+            feet.poses.append(p)
+        self.pubs["feet"].publish(feet)
+
+    def connect(self) -> None:
+        for name in ("cmd_vel", "odom", "feet"):
+            self.probe.wait_for_subscribers(name)
+        for name in ("desired_steps", "gait_phase", "planner/markers"):
+            self.probe.wait_for_publishers(name)
+
+    def latest(self, name: str) -> Any:
+        return next((m for n, m in reversed(self.received) if n == name), None)
+
+    def count(self, name: str) -> int:
+        return sum(1 for n, _ in self.received if n == name)
+
+    def wait_for(self, name: str, timeout: float = 10.0, count: int = 1) -> Any:
+        start = self.count(name)
+        self.probe.spin_until(lambda: self.count(name) >= start + count, timeout, f"{count} message(s) on {name}")
+        return self.latest(name)
+
+    def command_arrow(self) -> np.ndarray:
+        """The command the planner uses, read off its "command" marker (m/s)."""
+        marks = self.latest("planner/markers")
+        arrow = next(m for m in marks.markers if m.ns == "command")
+        return np.array([arrow.points[1].x - arrow.points[0].x, arrow.points[1].y - arrow.points[0].y])
+
+    def send_cmd(self, vx: float, vy: float = 0.0) -> None:
+        msg = Twist()
+        msg.linear.x, msg.linear.y = vx, vy
+        self.pubs["cmd_vel"].publish(msg)
+
+    def send_cmd_until(self, vx: float, vy: float, condition: Any, what: str, timeout: float = 5.0) -> None:
+        """Publish the command at every spin (cmd_vel keeps only the newest message) until condition()."""
+        self.probe.spin_until(lambda: (self.send_cmd(vx, vy), condition())[1], timeout, what)
+
+    def diagnostics_with(self, text: str) -> list[DiagnosticStatus]:
+        return [s for n, m in self.received if n == "diagnostics" for s in m.status if text in s.message]
+
+
+@pytest.fixture
+def harness(probe: Any) -> Harness:
+    return Harness(probe)
+
+
+def test_publishes_steps_phase_and_markers_in_the_odom_frame_and_rejects_bad_commands(
+    start_node: Any, harness: Harness
+) -> None:
+    node = start_node("lip_footstep_planner", "footstep_planner")
+    harness.connect()
+    steps = harness.wait_for("desired_steps")
+    assert steps.header.frame_id == contract.FRAME_ODOM and len(steps.poses) == 2
+    phase = harness.wait_for("gait_phase")
+    assert phase.layout.dim[0].label == contract.GAIT_PHASE_LABEL
+    fields = contract.decode_gait_phase(phase.data, phase.layout.dim[0].label)
+    assert fields["step_duration"] == pytest.approx(0.35) and 0.0 <= fields["phase"] < 1.0
+    assert fields["right_stance"] + fields["left_stance"] == 1.0
+    marks = harness.wait_for("planner/markers")
+    assert {m.ns for m in marks.markers} == {"steps", "icp", "command"}
+    assert all(m.header.frame_id == contract.FRAME_ODOM for m in marks.markers)
+    # the stance target is the measured stance foot; the swing target is on the swing side
+    swing = int(fields["swing_foot"])
+    steps = harness.latest("desired_steps")
+    stance_pose = steps.poses[1 - swing].position
+    np.testing.assert_allclose([stance_pose.x, stance_pose.y], FEET[1 - swing][:2], atol=1e-9)
+    assert (steps.poses[swing].position.y > 0.0) == (swing == 1)
+    # a valid command is used (clamped to max_speed), NaN and absurd ones are rejected
+    harness.send_cmd_until(3.0, 0.0, lambda: np.allclose(harness.command_arrow(), [2.0, 0.0]),
+                           "the clamped command on the markers")
+    for bad, reason in ((math.nan, "non-finite"), (1e6, "absurd")):
+        harness.send_cmd_until(bad, 0.0, lambda r=reason: f"cmd_vel rejected: {r}" in node.log(),
+                               f"a {reason} cmd_vel rejection")
+    harness.send_cmd(math.inf)
+    harness.probe.spin_until(lambda: len(harness.diagnostics_with("cmd_vel rejected")) >= 2, 5.0,
+                             "cmd_vel rejections on diagnostics")
+    harness.wait_for("planner/markers", count=5)
+    assert np.allclose(harness.command_arrow(), [2.0, 0.0]) and node.alive()
+
+
+def test_no_command_for_half_a_second_decays_to_zero(start_node: Any, harness: Harness) -> None:
+    start_node("lip_footstep_planner", "footstep_planner")
+    harness.connect()
+    harness.wait_for("planner/markers")
+    harness.send_cmd_until(0.0, 1.0, lambda: np.allclose(harness.command_arrow(), [0.0, 1.0]), "the command")
+    last = time.monotonic()
+    harness.probe.spin_until(lambda: not np.allclose(harness.command_arrow(), [0.0, 1.0]), 3.0, "the decay")
+    started = time.monotonic() - last
+    harness.probe.spin_until(lambda: np.allclose(harness.command_arrow(), 0.0), 3.0, "a zero command")
+    stopped = time.monotonic() - last
+    assert started >= 0.45, started  # held for the 0.5 s timeout (less the delivery latency)
+    assert 0.7 <= stopped < 2.0, stopped  # then 1 m/s at 4 m/s^2: 0.25 s more
+
+
+def test_stale_odom_stops_the_steps_and_reports_it(start_node: Any, harness: Harness) -> None:
+    node = start_node("lip_footstep_planner", "footstep_planner")
+    harness.connect()
+    harness.wait_for("desired_steps")
+    harness.odom_on = False
+    harness.probe.spin_until(lambda: bool(harness.diagnostics_with("stale")), 5.0, "a stale-odom diagnostic")
+    status = harness.diagnostics_with("stale")[0]
+    assert status.level == DiagnosticStatus.ERROR and "odom" in status.message
+    harness.feet_poses = 3  # malformed feet from now on: rejected, so the good ones go stale too
+    harness.probe.spin_for(0.3)  # steps already in flight arrive; the last good feet age past 0.2 s
+    before = harness.count("desired_steps")
+    harness.odom_on = True
+    harness.probe.spin_until(lambda: "feet rejected" in node.log(), 5.0, "a rejected feet message")
+    harness.probe.spin_for(0.3)
+    assert harness.count("desired_steps") == before and node.alive()
+    # with good inputs back it walks again, the gait clock restarted
+    harness.feet_poses = 2
+    harness.wait_for("desired_steps")
+    harness.probe.spin_until(lambda: len(harness.diagnostics_with("walking")) >= 2, 5.0, "walking again")
+
+
+def gap_map() -> Float32MultiArray:
+    """1 m x 1 m at 2 cm around the robot, NaN (a gap) everywhere except a strip at x <= -0.2."""
+    res, x0, y0, nx, ny = 0.02, -0.5, -0.5, 51, 51
+    heights = np.full((ny, nx), np.nan, dtype=np.float32)
+    heights[:, :16] = 0.05  # x <= -0.2 m
+    msg = Float32MultiArray(data=heights.ravel().tolist())
+    msg.layout.dim = [
+        MultiArrayDimension(label=contract.encode_height_map_label("y", y0, res), size=ny, stride=ny * nx),
+        MultiArrayDimension(label=contract.encode_height_map_label("x", x0, res), size=nx, stride=nx),
+    ]
+    return msg
+
+
+def test_odom_trigger_publishes_phase_after_steps_and_uses_the_height_map(start_node: Any, harness: Harness) -> None:
+    harness.pubs["height_map"].publish(gap_map())  # latched: the node gets it when it joins
+    start_node("lip_footstep_planner", "footstep_planner",
+               ros_args=["-p", "trigger:=odom", "-p", "max_terrain_shift:=0.6"])
+    harness.connect()
+    harness.probe.wait_for_subscribers("height_map")
+    harness.probe.spin_until(lambda: bool(harness.diagnostics_with("height map received")), 10.0, "the height map")
+    harness.wait_for("gait_phase", count=3)
+    # each gait_phase follows the desired_steps of the same tick (same stamp)
+    step_stamps: set[float] = set()
+    pairs = 0
+    for name, msg in harness.received:
+        if name == "desired_steps":
+            step_stamps.add(stamp_to_sec(msg.header.stamp))
+        elif name == "gait_phase" and step_stamps:
+            stamp = contract.decode_gait_phase(msg.data)["stamp"]
+            assert min(abs(stamp - s) for s in step_stamps) < 1e-6
+            pairs += 1
+    assert pairs >= 2
+    # every swing target lands on the flat strip (x <= -0.2 less the footprint) at its height
+    steps = harness.latest("desired_steps")
+    swing = int(contract.decode_gait_phase(harness.latest("gait_phase").data)["swing_foot"])
+    target = steps.poses[swing].position
+    assert target.x <= -0.2 - 0.08 + 1e-6 and target.z == pytest.approx(0.05)
+
+
+def test_a_bad_parameter_stops_the_node_at_start_up(start_node: Any) -> None:
+    node = start_node("lip_footstep_planner", "footstep_planner", ros_args=["-p", "trigger:=sometimes"])
+    node.proc.wait(timeout=20.0)
+    assert node.proc.returncode != 0 and "trigger 'sometimes'" in node.log()
