@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import array
 from collections.abc import Sequence
 
 import numpy as np
@@ -28,23 +29,35 @@ def ros_quat(wxyz: np.ndarray) -> Quaternion:
     return Quaternion(w=float(wxyz[0]), x=float(wxyz[1]), y=float(wxyz[2]), z=float(wxyz[3]))
 
 
-def joint_state_msg(sample: JointSample, names: Sequence[str], stamp: Time) -> JointState:
-    msg = JointState(name=list(names))
+def _doubles(values: np.ndarray) -> array.array:
+    """float64 array -> array('d'): the sequence type rclpy stores without a per-element check."""
+    out = array.array("d")
+    out.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
+    return out
+
+
+def joint_state_msg(
+    sample: JointSample, names: Sequence[str], stamp: Time, out: JointState | None = None
+) -> JointState:
+    """JointState in joint order; pass `out` to refill a message (saves its construction at 1 kHz)."""
+    msg = out if out is not None else JointState(name=list(names))
     msg.header.stamp = stamp
-    msg.position = sample.position.tolist()
-    msg.velocity = sample.velocity.tolist()
-    msg.effort = sample.effort.tolist()
+    msg.position = _doubles(sample.position)
+    msg.velocity = _doubles(sample.velocity)
+    msg.effort = _doubles(sample.effort)
     return msg
 
 
-def imu_msg(sample: ImuSample, stamp: Time) -> Imu:
-    msg = Imu()
+def imu_msg(sample: ImuSample, stamp: Time, out: Imu | None = None) -> Imu:
+    """Imu in frame imu_link; pass `out` to refill a message."""
+    msg = out if out is not None else Imu()
     msg.header.stamp = stamp
     msg.header.frame_id = contract.FRAME_IMU
-    msg.orientation = ros_quat(sample.orientation)
-    av, la = sample.angular_velocity, sample.linear_acceleration
-    msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = (float(v) for v in av)
-    msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = (float(v) for v in la)
+    q, av, la = sample.orientation.tolist(), sample.angular_velocity.tolist(), sample.linear_acceleration.tolist()
+    o = msg.orientation
+    o.w, o.x, o.y, o.z = q
+    msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = av
+    msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = la
     return msg
 
 

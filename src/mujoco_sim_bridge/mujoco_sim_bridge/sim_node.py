@@ -24,7 +24,7 @@ import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
 from humanoid_common import contract, ros_io
@@ -36,6 +36,7 @@ from mujoco_sim_bridge.simulator import ModelLoadError, SimState, Simulator, Tar
 _LEVEL = {SimState.HELD: "ok", SimState.RUNNING: "ok", SimState.DAMPING: "warn", SimState.FALLEN: "error"}
 _WARN_PERIOD = 1.0  # s between repeated warnings about bad input
 _MAX_CATCH_UP = 0.05  # s of sim time one realtime tick may step before it gives up catching up
+_FAST_SPIN_PERIOD = 0.005  # s of wall time between executor passes in fast mode
 _RECORD_PERIOD = 1.0 / 30.0  # s of sim time between recorded frames
 
 
@@ -60,6 +61,9 @@ class SimBridgeNode(Node):
         self._next_record = 0.0
         self._recorded: list[tuple[float, np.ndarray]] = []
         self._viewer: Any = None
+        # refilled at every publish: constructing messages costs more than a physics step
+        self._joint_msg = JointState(name=list(self.robot.joint_names))
+        self._imu_msg = Imu()
 
         ros_io.make_subscription(self, "joint_targets", self._on_targets)
         ros_io.make_subscription(self, "sim/push", self._on_push)
@@ -116,12 +120,23 @@ class SimBridgeNode(Node):
         if time.monotonic() - self._last_target_wall >= self.cfg.lockstep_timeout:
             self.advance(self.sim.steps_per_policy)
 
-    def run_fast(self, executor: SingleThreadedExecutor) -> None:
-        """As fast as possible; callbacks are served once per policy period of sim time."""
-        per_spin = max(1, self.sim.steps_per_policy // self._steps_per_publish)
+    def run_fast(self, executor: SingleThreadedExecutor, duration: float | None = None) -> None:
+        """As fast as possible, for duration wall seconds or until shutdown.
+
+        Callbacks (targets, services) are served every policy period of sim time, but at
+        most every _FAST_SPIN_PERIOD of wall time: one executor pass costs as much as
+        several physics steps on this machine.
+        """
+        end = time.monotonic() + duration if duration is not None else float("inf")
+        last_spin = 0.0
         while rclpy.ok(context=self.context):
-            executor.spin_once(timeout_sec=0.0)
-            for _ in range(per_spin):
+            now = time.monotonic()
+            if now >= end:
+                return
+            if now - last_spin >= _FAST_SPIN_PERIOD:
+                executor.spin_once(timeout_sec=0.0)
+                last_spin = now
+            for _ in range(max(1, self.sim.steps_per_policy // self._steps_per_publish)):
                 self.advance(self._steps_per_publish)
 
     def advance(self, steps: int) -> None:
@@ -136,8 +151,10 @@ class SimBridgeNode(Node):
         stamp = messages.sim_stamp(t)
         self._pubs["clock"].publish(messages.clock_msg(stamp))
         joints = self.sim.joint_state()
-        self._pubs["joint_states"].publish(messages.joint_state_msg(joints, self.robot.joint_names, stamp))
-        self._pubs["imu/data"].publish(messages.imu_msg(self.sim.imu(), stamp))
+        self._pubs["joint_states"].publish(
+            messages.joint_state_msg(joints, self.robot.joint_names, stamp, self._joint_msg)
+        )
+        self._pubs["imu/data"].publish(messages.imu_msg(self.sim.imu(), stamp, self._imu_msg))
         if t + 1e-9 >= self._next_gt:
             self._next_gt = t + 1.0 / self.cfg.ground_truth_rate
             gt = self.sim.ground_truth()
