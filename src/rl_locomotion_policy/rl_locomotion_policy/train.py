@@ -8,9 +8,15 @@ TensorBoard logs and resumable checkpoints (model_<it>.pt) go to the run directo
 
 from __future__ import annotations
 
+import os
+
+# torch's OpenMP threads otherwise spin against MuJoCo's rollout threads on 2 cores; this
+# must be set before torch is imported.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 import argparse
 import json
-import os
+import pickle
 import platform
 import random
 import subprocess
@@ -22,8 +28,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from rl_locomotion_policy.contract import contract_for
 from rl_locomotion_policy.env import StepTrackingEnv
 from rl_locomotion_policy.env_config import EnvConfig
+from rl_locomotion_policy.export import export_onnx, export_torchscript
 from rl_locomotion_policy.train_config import ppo_runner_config
 
 
@@ -59,8 +67,6 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    # torch's OpenMP threads otherwise spin against MuJoCo's rollout threads on 2 cores
-    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     torch.set_num_threads(max(1, args.threads))
     seed_everything(args.seed)
     from rsl_rl.runners import OnPolicyRunner
@@ -82,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         try:
             runner.load(str(args.resume))
-        except (RuntimeError, KeyError, EOFError) as err:
+        except (RuntimeError, KeyError, EOFError, pickle.UnpicklingError) as err:
             print(f"train: checkpoint {args.resume} is corrupt or incompatible: {err}", file=sys.stderr)
             return 2
     start = time.time()
@@ -90,6 +96,10 @@ def main(argv: list[str] | None = None) -> int:
     record["wall_time_s"] = time.time() - start
     record["iterations_done"] = runner.current_learning_iteration + 1
     record["nan_resets"] = env.nan_resets
+    contract = contract_for(env.robot, env_cfg.action_scale, env_cfg.action_clip, record["commit"])
+    actor = runner.alg.get_policy()
+    export_torchscript(actor, contract, args.run_dir / "exported" / "policy.pt")
+    export_onnx(actor, contract, args.run_dir / "exported" / "policy.onnx")
     (args.run_dir / "train_record.json").write_text(json.dumps(record, indent=2, default=str))
     return 0
 

@@ -1,0 +1,79 @@
+"""Each reward term against a hand-computed value; weights and unknown names."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rl_locomotion_policy import rewards as R  # noqa: N812 - short name for many calls
+from rl_locomotion_policy.observation import RobotState
+
+
+def _inputs(**changes: object) -> R.RewardInputs:
+    state = RobotState(
+        base_pos=np.array([[0.0, 0.0, 0.52]]), base_quat=np.array([[1.0, 0.0, 0.0, 0.0]]),
+        base_lin_vel=np.array([[0.5, 0.0, 0.2]]), base_ang_vel=np.array([[0.3, -0.4, 1.0]]),
+        joint_pos=np.zeros((1, 10)), joint_vel=np.full((1, 10), 0.5),
+        feet_pos=np.array([[[0.0, -0.1, 0.0], [0.2, 0.1, 0.0]]]), feet_yaw=np.zeros((1, 2)),
+    )
+    base = dict(
+        state=state, target_height=0.62, target_heading=np.array([0.5]), command=np.array([[1.0, 0.0]]),
+        contact_schedule=np.array([0.8]), contacts=np.array([[True, True]]),
+        steps_pos=np.array([[[0.0, -0.1, 0.0], [0.45, 0.1, 0.0]]]), torques=np.full((1, 10), 10.0),
+        torque_limits=np.full(10, 10.0), joint_lower=np.full(10, -1.0), joint_upper=np.full(10, 1.0),
+        q_ref=np.zeros(10), hip_indices=np.array([0, 1, 5, 6]), actions=np.full((1, 10), 0.1),
+        last_actions=np.zeros((1, 10)), last_last_actions=np.full((1, 10), 0.05), dt=0.01,
+        terminated=np.array([False]),
+    )
+    base.update(changes)
+    return R.RewardInputs(**base)
+
+
+def test_task_terms_by_hand() -> None:
+    r = _inputs()
+    assert R.base_height(r)[0] == pytest.approx(np.exp(-(0.1**2) / 0.25))
+    assert R.base_heading(r)[0] == pytest.approx(np.exp(-0.5 / 0.25))
+    assert R.velocity_tracking(r)[0] == pytest.approx(np.exp(-((0.5 / 2.0) ** 2) / 0.25))
+    # right foot on its step (distance 0), left foot 0.25 m off: 0.8 * (1 - e^-1)
+    assert R.contact_schedule(r)[0] == pytest.approx(0.8 * (1.0 - np.exp(-1.0)))
+    r_swing = _inputs(contacts=np.array([[True, False]]))
+    assert R.contact_schedule(r_swing)[0] == pytest.approx(0.8)
+
+
+def test_heading_error_wraps_around_pi() -> None:
+    r = _inputs(target_heading=np.array([np.pi - 0.05]), state=_inputs().state)
+    r.state.base_quat = np.array([[np.cos((-np.pi + 0.05) / 2), 0, 0, np.sin((-np.pi + 0.05) / 2)]])
+    assert R.base_heading(r)[0] == pytest.approx(np.exp(-0.1 / 0.25))
+
+
+def test_regularisation_terms_by_hand() -> None:
+    r = _inputs()
+    assert R.torques(r)[0] == pytest.approx(-1000.0)
+    assert R.torque_limits(r)[0] == pytest.approx(-10.0)  # 10 joints x (10 - 9)
+    assert R.joint_velocity(r)[0] == pytest.approx(-2.5)
+    assert R.action_smoothness_1(r)[0] == pytest.approx(-10 * (0.1 / 0.01) ** 2)
+    assert R.action_smoothness_2(r)[0] == pytest.approx(-10 * ((0.1 + 0.05) / 0.01) ** 2)
+    assert R.base_roll_pitch_velocity(r)[0] == pytest.approx(-0.25)
+    assert R.base_z_velocity(r)[0] == pytest.approx(-0.04)
+    assert R.base_tilt(r)[0] == pytest.approx(1.0)
+    assert R.hip_regularization(r)[0] == pytest.approx(1.0)
+    q = np.zeros((1, 10))
+    q[0, 3] = 0.95  # 0.05 beyond 0.9 of the half range
+    r.state.joint_pos = q
+    assert R.joint_limits(r)[0] == pytest.approx(-0.05)
+    assert R.hip_regularization(r)[0] == pytest.approx(1.0)
+    assert R.termination(_inputs(terminated=np.array([True])))[0] == -1.0
+
+
+def test_weights_scale_by_dt_except_termination() -> None:
+    r = _inputs(terminated=np.array([True]))
+    weights = R.reward_weights_from({name: 0.0 for name in R.REWARD_TERMS} | {"base_tilt": 2.0, "termination": 100.0})
+    total, terms = R.compute_rewards(r, weights)
+    assert terms["base_tilt"][0] == pytest.approx(2.0 * 0.01)
+    assert terms["termination"][0] == pytest.approx(-100.0)
+    assert total[0] == pytest.approx(0.02 - 100.0)
+
+
+def test_unknown_reward_term_is_named() -> None:
+    with pytest.raises(ValueError, match="feet_air_time"):
+        R.reward_weights_from({"feet_air_time": 1.0})
