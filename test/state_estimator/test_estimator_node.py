@@ -1,0 +1,112 @@
+"""End to end: the node as its own process, fed imu/data + joint_states + gait_phase."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from humanoid_common import contract
+from humanoid_common.paths import config_file
+from humanoid_common.robot import load_robot_config
+from humanoid_common.ros_io import make_publisher, make_subscription
+
+ROBOT = load_robot_config()
+
+
+class Feeder:
+    """Publishes a standing robot's sensors from the probe; joint names deliberately reversed
+    (the node must map by name)."""
+
+    def __init__(self, probe) -> None:  # type: ignore[no-untyped-def]
+        self.probe = probe
+        self.imu = make_publisher(probe.node, "imu/data")
+        self.joints = make_publisher(probe.node, "joint_states")
+        self.gait = make_publisher(probe.node, "gait_phase")
+        self.t0 = time.monotonic()
+
+    def _stamp(self):  # type: ignore[no-untyped-def]
+        return self.probe.node.get_clock().now().to_msg()
+
+    def publish(self, imu: bool = True, nan: bool = False) -> None:
+        joints = JointState(name=list(reversed(ROBOT.joint_names)), position=list(reversed(ROBOT.q_ref.tolist())),
+                            velocity=[0.0] * 10)
+        joints.header.stamp = self._stamp()
+        self.joints.publish(joints)
+        phase = ((time.monotonic() - self.t0) / (2 * ROBOT.step_duration)) % 1.0
+        fields = dict.fromkeys(contract.GAIT_PHASE_FIELDS, 0.0)
+        fields.update(phase=phase, step_duration=ROBOT.step_duration, right_stance=1.0, left_stance=1.0)
+        gait = Float64MultiArray(data=contract.encode_gait_phase(fields))
+        gait.layout.dim = [MultiArrayDimension(label=contract.GAIT_PHASE_LABEL, size=len(fields), stride=len(fields))]
+        self.gait.publish(gait)
+        if imu:
+            msg = Imu()
+            msg.header.stamp = self._stamp()
+            msg.header.frame_id = contract.FRAME_IMU
+            msg.orientation.w = 1.0
+            msg.linear_acceleration.z = math.nan if nan else 9.81
+            self.imu.publish(msg)
+
+    def run(self, seconds: float, imu: bool = True) -> None:
+        """Publish at about 500 Hz for `seconds`, spinning the probe in between."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.publish(imu)
+            self.probe.executor.spin_once(timeout_sec=0.002)
+
+
+@pytest.mark.ros
+def test_node_estimates_from_sensors_stops_without_imu_and_resumes(start_node, probe) -> None:  # type: ignore[no-untyped-def]
+    node = start_node("state_estimator", "state_estimator",
+                      ros_args=["--params-file", str(config_file("state_estimator.yaml"))])
+    odom, feet, statuses = [], [], []
+    make_subscription(probe.node, "odom", odom.append)
+    make_subscription(probe.node, "feet", feet.append)
+    make_subscription(probe.node, "diagnostics", lambda m: statuses.extend(m.status))
+    feeder = Feeder(probe)
+    for topic in ("imu/data", "joint_states", "gait_phase"):
+        probe.wait_for_subscribers(topic, timeout=30.0)
+    for topic in ("odom", "feet"):
+        probe.wait_for_publishers(topic, timeout=30.0)
+
+    # 1. running: odom and feet arrive with the contract's frames and a standing pose
+    probe.spin_until(lambda: (feeder.publish(), len(odom) > 20 and len(feet) > 20)[1], 20.0, "odom and feet")
+    last = odom[-1]
+    assert (last.header.frame_id, last.child_frame_id) == (contract.FRAME_ODOM, contract.FRAME_BASE)
+    assert last.pose.pose.position.z == pytest.approx(0.613, abs=0.01)
+    speed = np.linalg.norm([last.twist.twist.linear.x, last.twist.twist.linear.y, last.twist.twist.linear.z])
+    assert speed < 0.05
+    assert np.all(np.isfinite(last.pose.covariance)) and last.pose.covariance[0] > 0
+    assert feet[-1].header.frame_id == contract.FRAME_ODOM and len(feet[-1].poses) == 2
+    right, left = feet[-1].poses
+    assert right.position.y < 0 < left.position.y  # [right, left]
+    assert abs(right.position.z) < 0.01 and abs(left.position.z) < 0.01
+
+    # 2. NaN IMU samples are rejected and counted (sent until one gets through the best-effort,
+    # keep-last-1 queue); the node keeps running
+    probe.spin_until(lambda: (feeder.publish(nan=True), any(
+        any(kv.key == "imu.non_finite" for kv in s.values) for s in statuses))[1], 10.0, "the NaN count")
+    assert node.alive()
+
+    # 3. no IMU for longer than 50 ms: diagnostics error, then no odom at all
+    probe.spin_until(lambda: (feeder.publish(imu=False), any(
+        s.level == DiagnosticStatus.ERROR and "no imu/data" in s.message for s in statuses))[1], 5.0, "the IMU timeout")
+    feeder.run(0.05, imu=False)  # anything published before the timeout has arrived by now
+    odom.clear()
+    feeder.run(0.3, imu=False)
+    assert odom == [], f"{len(odom)} odom messages without IMU"
+
+    # 4. IMU back: re-initialised and publishing again
+    statuses.clear()
+    probe.spin_until(lambda: (feeder.publish(), len(odom) > 10)[1], 10.0, "odom after the IMU returned")
+    assert odom[-1].pose.pose.position.z == pytest.approx(0.613, abs=0.01)
+    probe.spin_until(lambda: (feeder.publish(), any("again after imu_timeout" in s.message for s in statuses))[1],
+                     5.0, "the recovery report")
+    assert node.alive(), node.log()
+
+
