@@ -14,8 +14,9 @@ Choices (the paper says only "adjust it to the closest flat ground using heightm
   no gap and its max - min height is at most max_height_difference. Near the grid border
   the footprint sees the border cells repeated (the terrain is assumed to continue).
 - Nearest flat cell: the flat cell whose centre is closest (Euclidean, horizontal) to the
-  target, searched within max_shift; a target with no flat cell that near is left where
-  it is (reported as not placed), so a big gap never teleports a step across the map.
+  centre of the target's cell, within max_shift; precomputed once per map as a table, so a
+  batch of targets costs one lookup each. A target with no flat cell that near is left
+  where it is (reported as not placed), so a big gap never teleports a step across the map.
 - Outside the grid the terrain is unknown: the target is kept and the caller's fallback
   height (the support foot's, i.e. flat ground) is used.
 """
@@ -139,43 +140,60 @@ class Placement:
     placed: np.ndarray  # (batch,) bool: on a flat cell (already, or after the move)
 
 
+def flat_in_box(flat: np.ndarray, k: int) -> np.ndarray:
+    """(ny, nx) bool: some flat cell within the (2k+1) x (2k+1) box around each cell (a summed-area table)."""
+    ny, nx = flat.shape
+    table = np.zeros((ny + 2 * k + 1, nx + 2 * k + 1), dtype=np.int64)
+    table[1:, 1:] = np.pad(flat.astype(np.int64), k).cumsum(0).cumsum(1)
+    n = 2 * k + 1
+    counts = table[n:, n:] - table[:-n, n:] - table[n:, :-n] + table[:-n, :-n]
+    return counts > 0
+
+
+def nearest_flat_cells(flat: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """(ny, nx, 2) int: for every cell the (i, j) of the flat cell nearest its centre among
+    `offsets` (sorted by distance, see disc_offsets); the cell itself when flat, -1 when none.
+
+    Loops over the offsets in distance order, each step vectorised over the cells still
+    unresolved, so the cost is about (non-flat cells) x (offsets up to their nearest flat cell).
+    """
+    ny, nx = flat.shape
+    out = np.full((ny, nx, 2), -1, dtype=np.int64)
+    k = int(np.abs(offsets).max()) if len(offsets) else 0
+    todo_i, todo_j = np.nonzero(flat_in_box(flat, k))  # cells with no flat cell in reach are skipped
+    for di, dj in offsets:
+        ci, cj = todo_i + di, todo_j + dj
+        hit = (ci >= 0) & (ci < ny) & (cj >= 0) & (cj < nx)
+        hit[hit] = flat[ci[hit], cj[hit]]
+        out[todo_i[hit], todo_j[hit]] = np.stack([ci[hit], cj[hit]], -1)
+        todo_i, todo_j = todo_i[~hit], todo_j[~hit]
+        if todo_i.size == 0:
+            break
+    return out
+
+
 class Terrain:
-    """A height map with its flat-cell mask precomputed (once per received map)."""
+    """A height map with its flat-cell mask and nearest-flat-cell table precomputed (once per map).
+
+    The table is built for cell centres, so a moved target lands on a flat cell at most
+    sqrt(2) * resolution farther than the exact nearest one (0.03 m at 2 cm).
+    """
 
     def __init__(self, height_map: HeightMap, config: TerrainConfig | None = None) -> None:
         self.map = height_map
         self.config = config or TerrainConfig()
         self.flat = flat_cells(height_map, self.config.foot_radius, self.config.max_height_difference)
-        self._search = disc_offsets(self.config.max_shift, height_map.resolution)  # (K, 2)
+        self.nearest = nearest_flat_cells(self.flat, disc_offsets(self.config.max_shift, height_map.resolution))
 
     def place(self, xy: np.ndarray) -> Placement:
         """Move targets xy (batch, 2) that are not on a flat cell to the nearest flat cell centre."""
         xy = np.asarray(xy, dtype=float).reshape(-1, 2)
         i, j, inside = self.map.cell_of(xy)
         on_flat = inside & self.flat[i, j]
-        need = inside & ~on_flat
-        out = xy.copy()
-        moved = np.zeros(len(xy), bool)
-        if need.any():
-            found, centre = self._nearest_flat(xy[need], i[need], j[need])
-            rows = np.nonzero(need)[0]
-            out[rows[found]] = centre[found]
-            moved[rows[found]] = True
+        best = self.nearest[i, j]  # (batch, 2)
+        moved = inside & ~on_flat & (best[:, 0] >= 0)
+        out = np.where(moved[:, None], self.map.cell_centre(best[:, 0], best[:, 1]), xy)
         return Placement(xy=out, height=self.map.height_at(out), moved=moved, placed=on_flat | moved)
-
-    def _nearest_flat(self, xy: np.ndarray, i: np.ndarray, j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """For targets (m, 2) in cells (m,): whether a flat cell lies within max_shift, and its centre."""
-        ny, nx = self.map.shape
-        ci = i[:, None] + self._search[None, :, 0]  # (m, K)
-        cj = j[:, None] + self._search[None, :, 1]
-        valid = (ci >= 0) & (ci < ny) & (cj >= 0) & (cj < nx)
-        ci, cj = np.where(valid, ci, 0), np.where(valid, cj, 0)
-        centres = self.map.cell_centre(ci, cj)  # (m, K, 2)
-        dist = np.linalg.norm(centres - xy[:, None, :], axis=-1)
-        dist = np.where(valid & self.flat[ci, cj] & (dist <= self.config.max_shift), dist, np.inf)
-        best = np.argmin(dist, axis=1)
-        rows = np.arange(len(xy))
-        return np.isfinite(dist[rows, best]), centres[rows, best]
 
 
 def place_on_terrain(
