@@ -43,15 +43,22 @@ def test_lockstep_node_advances_one_period_per_target_and_damps_when_targets_sto
     def stamp(msg: JointState) -> float:
         return ros_io.stamp_to_sec(msg.header.stamp)
 
-    for _ in range(5):
-        seen = len(joints)
-        last = stamp(joints[-1]) if joints else None
+    def send_target() -> None:
         targets.publish(JointState(name=list(ROBOT.joint_names), position=ROBOT.q_ref.tolist()))
-        probe.spin_until(lambda n=seen: len(joints) > n, 10.0, "joint_states after a target")
-        if last is not None:
-            # one policy period per target (the 1 s lockstep timeout never fires here)
-            assert stamp(joints[-1]) - last == pytest.approx(0.01, abs=1e-6)
+
+    # Before the first target the node may be carrying on (lockstep timeout during discovery);
+    # the first valid target releases the harness at sim time t0 and advances to t0 + 0.01.
+    send_target()
     probe.spin_until(lambda: "running" in _states(diagnostics), 10.0, "diagnostics: running")
+    t0 = next(float(kv.value) for d in diagnostics for st in d.status for kv in st.values
+              if kv.key == "sim_time" and st.message.startswith("running"))
+    for k in range(1, 6):
+        expected = t0 + 0.01 * k  # exactly one policy period per target, never more
+        probe.spin_until(lambda e=expected: bool(joints) and stamp(joints[-1]) > e - 1e-6, 10.0,
+                         f"joint_states at sim time {expected:.3f}")
+        assert stamp(joints[-1]) == pytest.approx(expected, abs=1e-6)
+        if k < 5:
+            send_target()
     probe.spin_until(
         lambda: bool(clocks) and ros_io.stamp_to_sec(clocks[-1].clock) >= stamp(joints[-1]), 10.0, "clock to advance"
     )
