@@ -199,14 +199,12 @@ class LinearKalmanFilter:
                      ground: np.ndarray) -> np.ndarray:
         """y (14,) from the leg kinematics; untrusted velocity/height rows lean on the prediction
         (Cheetah-Software: y_v = (1 - trust) v_pred - trust v_rel, y_z = (1 - trust) z_kin + trust ground)."""
+        w = trust[:, None]  # (2, 1)
         y = np.empty(NY)
-        v_pred = self.x[V_BASE]
-        for i in range(2):
-            w = float(trust[i])
-            y[3 * i : 3 * i + 3] = -feet_rel[i]  # p_base - p_foot
-            y[6 + 3 * i : 9 + 3 * i] = (1.0 - w) * v_pred + w * (-feet_vel[i])  # v_base from the stance foot
-            z_kin = self.x[2] + feet_rel[i, 2]  # foot height by kinematics from the base estimate
-            y[12 + i] = (1.0 - w) * z_kin + w * float(ground[i])  # stance foot pulled to the ground
+        y[0:6] = -feet_rel.ravel()  # p_base - p_foot
+        y[6:12] = ((1.0 - w) * self.x[V_BASE] - w * feet_vel).ravel()  # v_base from the stance foot
+        z_kin = self.x[2] + feet_rel[:, 2]  # foot heights by kinematics from the base estimate
+        y[12:14] = (1.0 - trust) * z_kin + trust * ground  # stance foot pulled to the ground
         return y
 
     def correct(self, y: np.ndarray, r_diag: np.ndarray) -> None:
