@@ -94,9 +94,10 @@ def float_to_uint(x: float, rng: Range, bits: int, name: str = "value") -> int:
     """Encode x as the firmware does after clamping to rng; ValueError on NaN/inf."""
     if not math.isfinite(x):
         raise ValueError(f"{name} is {x!r}: NaN/inf must never be encoded")
-    clamped = min(max(float(x), rng.lo), rng.hi)
+    lo, hi = rng.lo, rng.hi
+    x = lo if x < lo else hi if x > hi else x  # clamp (comparisons: faster than min/max here)
     # int() truncates like the firmware's C cast; clamping keeps u inside [0, 2^bits - 1].
-    return int((clamped - rng.lo) * ((1 << bits) - 1) / (rng.hi - rng.lo))
+    return int((x - lo) * ((1 << bits) - 1) / (hi - lo))
 
 
 def uint_to_float(u: int, rng: Range, bits: int) -> float:

@@ -100,7 +100,8 @@ class FirmwareMotor:
             return 0.0  # limp: gains zeroed, no damping either
         c = self.command
         tau = c.kp * (c.p - (theta - self.zero)) + c.kd * (c.v - omega) + c.t_ff
-        return float(np.clip(tau, self.ranges.t.lo, self.ranges.t.hi))
+        lo, hi = self.ranges.t.lo, self.ranges.t.hi
+        return lo if tau < lo else hi if tau > hi else tau  # scalar clamp; np.clip costs ~10x more
 
     def reply(self, now: float, theta: float, omega: float) -> bytes:
         tau = self.torque(now, theta, omega)
@@ -131,12 +132,12 @@ class MotorEmulator:
         i = self._index.get((bus, arbitration_id))
         if i is None:
             return None
-        theta, omega = self.source.positions()[i], self.source.velocities()[i]
-        return self.motors[i].handle(bytes(data), now, float(theta), float(omega))
+        theta, omega = self.source.positions(), self.source.velocities()
+        return self.motors[i].handle(bytes(data), now, float(theta[i]), float(omega[i]))
 
     def torques(self, now: float) -> np.ndarray:
-        theta, omega = self.source.positions(), self.source.velocities()
-        return np.array([m.torque(now, float(t), float(w)) for m, t, w in zip(self.motors, theta, omega, strict=True)])
+        theta, omega = self.source.positions().tolist(), self.source.velocities().tolist()
+        return np.array([m.torque(now, t, w) for m, t, w in zip(self.motors, theta, omega, strict=True)])
 
     def step(self, now: float, dt: float) -> None:
         """Advance the shafts by dt (s) under the torques the firmware computes at `now`."""

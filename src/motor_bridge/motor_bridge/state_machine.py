@@ -108,6 +108,8 @@ class BridgeCore:
         self._kp = mmap.vector("kp")
         self._kd = mmap.vector("kd")
         self._limit = mmap.vector("torque_limit")
+        self._inv_kp = np.divide(1.0, self._kp, out=np.zeros_like(self._kp), where=self._kp > 0.0)
+        self._no_kp_pad = np.where(self._kp > 0.0, 0.0, np.inf)
         self._specials: list[bytes] = []  # special frames to send to every motor next cycle
         self._since = now  # s, entry time of the current state
         self._ramp_from = mmap.robot.q_ref.copy()
@@ -266,10 +268,10 @@ class BridgeCore:
         m, dm = self.readings.m, self.readings.dm
         if np.isnan(m).any():
             return m_des
-        kp = np.where(self._kp > 0.0, self._kp, 1.0)  # a motor with Kp = 0 produces no PD torque
-        lo = np.where(self._kp > 0.0, m + (-self._limit + self._kd * dm) / kp, -np.inf)
-        hi = np.where(self._kp > 0.0, m + (self._limit + self._kd * dm) / kp, np.inf)
-        return np.clip(m_des, lo, hi)
+        # bound = m + (+/-limit + Kd dm) / Kp; a motor with Kp = 0 has no PD torque: pad is -/+inf.
+        lo = m + (self._kd * dm - self._limit) * self._inv_kp - self._no_kp_pad
+        hi = m + (self._kd * dm + self._limit) * self._inv_kp + self._no_kp_pad
+        return np.minimum(np.maximum(m_des, lo), hi)  # np.clip is slower on 10 elements
 
     def _enable(self, now: float) -> tuple[bool, str]:
         if self.state not in (State.DISABLED, State.DAMPING):
