@@ -1,8 +1,11 @@
 # The node graph, described once: the launcher (launch_graph) and, on a stock ROS
 # install, launch/graph.launch.py both read this file.
-#   bridge: sim | can   -- which robot interface; entries with a `bridge:` key start
-#                          only for that choice (`launch_graph --bridge can`).
+#   bridge: sim | can                     which robot interface (`launch_graph --bridge can`)
+#   state_source: estimator | ground_truth  base state from the Kalman filter or the simulator
+# An entry with a `bridge:` or `state_source:` key starts only for that choice;
+# `ground_truth_remaps` apply when the state source is ground_truth.
 bridge: sim
+state_source: estimator
 use_sim_time: true
 namespace: ""
 nodes:
@@ -25,11 +28,16 @@ nodes:
     package: state_estimator
     executable: state_estimator
     params: [state_estimator.yaml]
+    state_source: estimator
   - name: footstep_planner
     package: lip_footstep_planner
     executable: footstep_planner
     params: [lip_footstep_planner.yaml]
+    # the policy node gates the command (zero unless walking)
+    remaps: {cmd_vel: policy/cmd_vel}
+    ground_truth_remaps: {odom: ground_truth/odom, feet: ground_truth/feet}
   - name: policy
     package: rl_locomotion_policy
     executable: policy
     params: [rl_locomotion_policy.yaml]
+    ground_truth_remaps: {odom: ground_truth/odom, feet: ground_truth/feet}

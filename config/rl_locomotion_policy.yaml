@@ -1,3 +1,15 @@
-# Parameters of the rl_locomotion_policy node(s). Loaded with --params-file by the launcher.
+# Parameters of the policy node (rl_locomotion_policy/policy_node.py).
 /**:
-  ros__parameters: {}
+  ros__parameters:
+    # empty: the committed policy (src/rl_locomotion_policy/policies/walk/policy.pt)
+    policy_path: ""
+    # none | stand | walk: the mode entered at start-up (services policy/stand, policy/walk otherwise)
+    autostart: "walk"
+    # timer: 100 Hz on the node clock; gait_phase: one step per planner gait_phase message
+    # (the lockstep chain sim -> estimator -> planner -> policy -> sim)
+    trigger: "gait_phase"
+    # inputs older than this trip the policy to damping (issue: 50 ms)
+    max_input_age: 0.05
+    # no cmd_vel for this long: command zero (step in place)
+    cmd_timeout: 0.5
+    max_speed: 2.0

@@ -60,3 +60,16 @@ def test_parse_overrides() -> None:
         "policy": {"mode": "ground_truth"}, "sim_bridge": {"rate": 500}}
     with pytest.raises(GraphError, match=r"NODE\.PARAM=VALUE"):
         parse_overrides(["policy=1"])
+
+
+def test_ground_truth_state_source_drops_the_estimator_and_remaps() -> None:
+    graph = load_graph(bridge="sim", state_source="ground_truth")
+    names = {n.name for n in graph.nodes}
+    assert "state_estimator" not in names
+    policy = next(n for n in graph.nodes if n.name == "policy")
+    assert ("odom", "ground_truth/odom") in policy.remaps and ("feet", "ground_truth/feet") in policy.remaps
+    default = load_graph(bridge="sim")
+    assert "state_estimator" in {n.name for n in default.nodes}
+    assert ("odom", "ground_truth/odom") not in next(n for n in default.nodes if n.name == "policy").remaps
+    with pytest.raises(GraphError, match="state_source"):
+        load_graph(state_source="oracle")

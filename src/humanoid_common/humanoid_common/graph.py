@@ -15,6 +15,7 @@ import yaml
 from humanoid_common.paths import config_dir
 
 BRIDGES = ("sim", "can")
+STATE_SOURCES = ("estimator", "ground_truth")
 
 
 @dataclass(frozen=True)
@@ -68,10 +69,13 @@ def load_graph(
     path: Path | None = None,
     bridge: str | None = None,
     overrides: dict[str, dict[str, object]] | None = None,
+    state_source: str | None = None,
 ) -> Graph:
-    """Parse graph.yaml, keep the nodes for the chosen bridge, attach parameter overrides.
+    """Parse graph.yaml, keep the nodes for the chosen bridge and state source, attach overrides.
 
     overrides maps a node name to extra parameters (``-p``), e.g. from the command line.
+    An entry with `bridge:` or `state_source:` starts only for that choice; an entry's
+    `ground_truth_remaps:` apply when the state source is the simulator's ground truth.
     """
     path = path or config_dir() / "graph.yaml"
     with open(path, encoding="utf-8") as f:
@@ -79,6 +83,9 @@ def load_graph(
     bridge = bridge or raw.get("bridge", "sim")
     if bridge not in BRIDGES:
         raise GraphError(f"{path}: bridge {bridge!r} is not one of {BRIDGES}")
+    state_source = state_source or raw.get("state_source", "estimator")
+    if state_source not in STATE_SOURCES:
+        raise GraphError(f"{path}: state_source {state_source!r} is not one of {STATE_SOURCES}")
     overrides = overrides or {}
     nodes = []
     for i, entry in enumerate(raw.get("nodes", [])):
@@ -86,16 +93,19 @@ def load_graph(
         for key in ("name", "package", "executable"):
             if key not in entry:
                 raise GraphError(f"{where}: missing {key!r}")
-        if entry.get("bridge") not in (None, bridge):
+        if entry.get("bridge") not in (None, bridge) or entry.get("state_source") not in (None, state_source):
             continue
         params = tuple(_resolve_param_file(path, p, where) for p in entry.get("params", []))
+        remaps = dict(entry.get("remaps") or {})
+        if state_source == "ground_truth":
+            remaps.update(entry.get("ground_truth_remaps") or {})
         nodes.append(
             NodeSpec(
                 name=entry["name"],
                 package=entry["package"],
                 executable=entry["executable"],
                 params=params,
-                remaps=tuple((str(k), str(v)) for k, v in (entry.get("remaps") or {}).items()),
+                remaps=tuple((str(k), str(v)) for k, v in remaps.items()),
                 arguments=tuple(str(a) for a in entry.get("arguments", [])),
                 parameters={**(entry.get("parameters") or {}), **overrides.get(entry["name"], {})},
                 finishes_graph=bool(entry.get("finishes_graph", False)),

@@ -1,6 +1,7 @@
 """Start the node graph as separate processes, the way `ros2 run` would, and supervise them.
 
-    launch_graph [--graph FILE] [--bridge sim|can] [--set NODE.PARAM=VALUE ...]
+    launch_graph [--graph FILE] [--bridge sim|can] [--state-source estimator|ground_truth]
+                 [--set NODE.PARAM=VALUE ...]
 
 Every node runs as its own process (executable resolved through the ament index, with
 --ros-args). Logs are streamed prefixed by node name. Ctrl-C (SIGINT/SIGTERM) stops all
@@ -100,11 +101,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--graph", type=Path, default=None, help="graph YAML (default: config/graph.yaml)")
     parser.add_argument("--bridge", choices=("sim", "can"), default=None, help="which bridge to start")
+    parser.add_argument("--state-source", choices=("estimator", "ground_truth"), default=None,
+                        help="base state from the estimator (default) or the simulator's ground truth")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE")
     parser.add_argument("--check", action="store_true", help="validate the graph and exit")
     args = parser.parse_args(argv)
     try:
-        graph = load_graph(args.graph, args.bridge, parse_overrides(args.overrides))
+        graph = load_graph(args.graph, args.bridge, parse_overrides(args.overrides), args.state_source)
         executables = validate_executables(graph)
     except (GraphError, FileNotFoundError) as err:
         print(f"[launch] error: {err}", file=sys.stderr)

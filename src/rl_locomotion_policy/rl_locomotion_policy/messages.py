@@ -1,0 +1,64 @@
+"""Message -> array conversions for the policy node, each validating its input.
+
+Every function raises ValueError naming the problem (wrong pose count, non-finite value);
+the node logs it (throttled), counts it, and keeps the last valid value.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from geometry_msgs.msg import PoseArray, Twist
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import Imu
+from std_msgs.msg import Float64MultiArray
+
+from humanoid_common import contract
+from rl_locomotion_policy.observation import yaw_of
+
+
+def _finite(name: str, values: np.ndarray) -> np.ndarray:
+    if not np.all(np.isfinite(values)):
+        raise ValueError(f"non-finite value in {name}")
+    return values
+
+
+def odom_arrays(msg: Odometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(position (3,), quaternion w, x, y, z (4,), linear velocity in odom (3,))."""
+    p, q, v = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist.linear
+    pos = _finite("odom position", np.array([p.x, p.y, p.z]))
+    quat = _finite("odom orientation", np.array([q.w, q.x, q.y, q.z]))
+    norm = np.linalg.norm(quat)
+    if not 0.9 < norm < 1.1:
+        raise ValueError(f"odom orientation is not a unit quaternion (norm {norm:.3f})")
+    return pos, quat / norm, _finite("odom twist", np.array([v.x, v.y, v.z]))
+
+
+def imu_angular_velocity(msg: Imu) -> np.ndarray:
+    """Gyro rate in the IMU (= base) frame, rad/s."""
+    w = msg.angular_velocity
+    return _finite("imu angular velocity", np.array([w.x, w.y, w.z]))
+
+
+def pose_pair(msg: PoseArray, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """[right, left] poses -> positions (2, 3) and yaws (2,)."""
+    if len(msg.poses) != len(contract.FEET):
+        raise ValueError(f"{name} has {len(msg.poses)} poses, expected {len(contract.FEET)} [right, left]")
+    pos = np.array([[p.position.x, p.position.y, p.position.z] for p in msg.poses])
+    quat = np.array([[p.orientation.w, p.orientation.x, p.orientation.y, p.orientation.z] for p in msg.poses])
+    return _finite(name, pos), yaw_of(_finite(name, quat))
+
+
+def gait_phase_value(msg: Float64MultiArray) -> float:
+    label = msg.layout.dim[0].label if msg.layout.dim else contract.GAIT_PHASE_LABEL
+    fields = contract.decode_gait_phase(list(msg.data), label)
+    phase = fields["phase"]
+    if not (np.isfinite(phase) and 0.0 <= phase <= 1.0):
+        raise ValueError(f"gait phase {phase} outside [0, 1]")
+    return phase
+
+
+def planar_command(msg: Twist, max_speed: float) -> np.ndarray:
+    """linear.x, linear.y (m/s), clamped to max_speed in norm; ValueError on NaN/inf."""
+    v = _finite("cmd_vel", np.array([msg.linear.x, msg.linear.y]))
+    speed = float(np.linalg.norm(v))
+    return v * (max_speed / speed) if speed > max_speed else v

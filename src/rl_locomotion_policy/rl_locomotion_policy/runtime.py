@@ -1,0 +1,112 @@
+"""The runtime policy as a pure state machine (no ROS): inputs -> joint targets, with safety.
+
+States: idle -> standing (policy stepping in place, zero command) -> walking (cmd_vel);
+any state -> damping on a safety trip (stale input, NaN in the observation or the action,
+a fall) or on request; damping stays until reset (-> idle). Idle and damping publish no
+targets: the bridges go to joint damping when targets stop (100 ms watchdog), and the node
+also asks the bridge to damp.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+
+from humanoid_common.robot import RobotConfig
+from rl_locomotion_policy.export import LoadedPolicy
+from rl_locomotion_policy.observation import RobotState, StepCommand, build_observation, projected_gravity
+
+
+class Mode(Enum):
+    IDLE = "idle"
+    STANDING = "standing"
+    WALKING = "walking"
+    DAMPING = "damping"
+
+
+# request -> {from mode: to mode}
+TRANSITIONS: dict[str, dict[Mode, Mode]] = {
+    "stand": {Mode.IDLE: Mode.STANDING, Mode.WALKING: Mode.STANDING},
+    "walk": {Mode.STANDING: Mode.WALKING, Mode.IDLE: Mode.WALKING},
+    "damp": {Mode.IDLE: Mode.DAMPING, Mode.STANDING: Mode.DAMPING, Mode.WALKING: Mode.DAMPING},
+    "reset": {Mode.DAMPING: Mode.IDLE},
+}
+
+INPUTS = ("joint_states", "imu/data", "odom", "feet", "desired_steps", "gait_phase")
+
+
+@dataclass(frozen=True)
+class SafetyLimits:
+    max_input_age: float = 0.05  # s: older inputs trip to damping
+    max_tilt: float = 0.7  # |projected gravity x or y| (paper termination)
+    min_base_height: float = 0.3  # m above the ground (paper termination)
+
+
+@dataclass
+class Inputs:
+    """Latest converted inputs and when each arrived (node clock, s)."""
+
+    state: RobotState | None = None
+    command: StepCommand | None = None
+    received: dict[str, float] | None = None
+
+
+@dataclass
+class Decision:
+    q_des: np.ndarray | None  # (10,) joint targets to publish, or None
+    transition: tuple[Mode, Mode, str] | None = None  # (from, to, reason) when the mode changed
+    waiting_for: tuple[str, ...] = ()  # inputs never received yet
+
+
+class PolicyRuntime:
+    def __init__(self, policy: LoadedPolicy, robot: RobotConfig, limits: SafetyLimits | None = None) -> None:
+        self.policy = policy
+        self.robot = robot
+        self.limits = limits or SafetyLimits()
+        self.mode = Mode.IDLE
+
+    def request(self, name: str) -> tuple[bool, str, tuple[Mode, Mode] | None]:
+        """Apply a service request; (accepted, message, (from, to) or None)."""
+        table = TRANSITIONS.get(name)
+        if table is None:
+            return False, f"unknown request {name!r}", None
+        if self.mode not in table:
+            return False, f"cannot {name} from {self.mode.value}", None
+        old, self.mode = self.mode, table[self.mode]
+        return True, f"{old.value} -> {self.mode.value}", (old, self.mode)
+
+    def _trip(self, reason: str) -> Decision:
+        old, self.mode = self.mode, Mode.DAMPING
+        return Decision(None, (old, Mode.DAMPING, reason))
+
+    def step(self, inputs: Inputs, now: float) -> Decision:
+        """One control tick: the targets to publish (or None) and any mode change."""
+        if self.mode in (Mode.IDLE, Mode.DAMPING):
+            return Decision(None)
+        received = inputs.received or {}
+        missing = tuple(name for name in INPUTS if name not in received)
+        if missing or inputs.state is None or inputs.command is None:
+            return Decision(None, waiting_for=missing or ("state",))
+        for name in INPUTS:
+            age = now - received[name]
+            if age > self.limits.max_input_age:
+                limit_ms = 1e3 * self.limits.max_input_age
+                return self._trip(f"stale input {name}: {1e3 * age:.0f} ms old (limit {limit_ms:.0f} ms)")
+        state, command = inputs.state, inputs.command
+        gravity = projected_gravity(state.base_quat)[0]
+        height = float(state.base_pos[0, 2] - (0.0 if state.ground_height is None else state.ground_height[0]))
+        if max(abs(gravity[0]), abs(gravity[1])) >= self.limits.max_tilt:
+            return self._trip(f"fall: tilt (projected gravity {gravity[0]:.2f}, {gravity[1]:.2f})")
+        if height < self.limits.min_base_height:
+            return self._trip(f"fall: base height {height:.2f} m < {self.limits.min_base_height} m")
+        if self.mode is Mode.STANDING:
+            command = StepCommand(command.steps_pos, command.steps_yaw, np.zeros_like(command.velocity), command.phase)
+        obs = build_observation(state, command, self.robot.q_ref)
+        if not np.all(np.isfinite(obs)):
+            return self._trip("non-finite observation")
+        action = self.policy(obs)
+        if not np.all(np.isfinite(action)):
+            return self._trip("non-finite action")
+        return Decision(self.policy.joint_targets(action, self.robot)[0])

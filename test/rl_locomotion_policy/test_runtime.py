@@ -1,0 +1,111 @@
+"""The runtime state machine: transitions and every safety trip."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from humanoid_common.robot import load_robot_config
+from rl_locomotion_policy.observation import RobotState, StepCommand
+from rl_locomotion_policy.runtime import INPUTS, Inputs, Mode, PolicyRuntime
+
+ROBOT = load_robot_config()
+
+
+class FakePolicy:
+    """Records observations; returns a fixed action."""
+
+    def __init__(self, action: float = 0.0) -> None:
+        self.action = action
+        self.seen: list[np.ndarray] = []
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        self.seen.append(obs)
+        return np.full((obs.shape[0], 10), self.action)
+
+    def joint_targets(self, actions: np.ndarray, robot: object) -> np.ndarray:
+        return ROBOT.clamp_to_limits(ROBOT.q_ref + 0.25 * actions)
+
+
+def _inputs(now: float = 1.0, height: float = 0.62, quat: tuple = (1, 0, 0, 0)) -> Inputs:
+    state = RobotState(
+        base_pos=np.array([[0, 0, height]]), base_quat=np.array([quat], float), base_lin_vel=np.zeros((1, 3)),
+        base_ang_vel=np.zeros((1, 3)), joint_pos=ROBOT.q_ref[None].copy(), joint_vel=np.zeros((1, 10)),
+        feet_pos=np.array([[[0, -0.12, 0], [0, 0.12, 0]]], float), feet_yaw=np.zeros((1, 2)),
+    )
+    command = StepCommand(np.array([[[0, -0.12, 0], [0.2, 0.12, 0]]], float), np.zeros((1, 2)),
+                          np.array([[1.0, 0.0]]), np.array([0.3]))
+    return Inputs(state, command, {name: now for name in INPUTS})
+
+
+def _walking(action: float = 0.0) -> tuple[PolicyRuntime, FakePolicy]:
+    policy = FakePolicy(action)
+    rt = PolicyRuntime(policy, ROBOT)  # type: ignore[arg-type]
+    assert rt.request("walk")[0]
+    return rt, policy
+
+
+def test_transitions_by_request() -> None:
+    rt = PolicyRuntime(FakePolicy(), ROBOT)  # type: ignore[arg-type]
+    assert rt.mode is Mode.IDLE
+    assert rt.request("reset")[0] is False  # only from damping
+    assert rt.request("stand")[2] == (Mode.IDLE, Mode.STANDING)
+    assert rt.request("walk")[2] == (Mode.STANDING, Mode.WALKING)
+    assert rt.request("damp")[2] == (Mode.WALKING, Mode.DAMPING)
+    assert rt.request("walk")[0] is False  # damping stays until reset
+    assert rt.request("reset")[2] == (Mode.DAMPING, Mode.IDLE)
+    assert rt.request("fly") == (False, "unknown request 'fly'", None)
+
+
+def test_walking_publishes_clamped_targets_and_idle_publishes_nothing() -> None:
+    rt = PolicyRuntime(FakePolicy(), ROBOT)  # type: ignore[arg-type]
+    assert rt.step(_inputs(), 1.0).q_des is None  # idle
+    rt, _ = _walking(action=100.0)
+    q = rt.step(_inputs(), 1.0).q_des
+    assert q is not None and np.all(q <= ROBOT.upper) and np.any(q == ROBOT.upper)
+
+
+def test_missing_input_waits_without_tripping() -> None:
+    rt, _ = _walking()
+    inputs = _inputs()
+    del inputs.received["feet"]
+    decision = rt.step(inputs, 1.0)
+    assert decision.q_des is None and decision.waiting_for == ("feet",) and rt.mode is Mode.WALKING
+
+
+@pytest.mark.parametrize(
+    ("inputs", "now", "reason"),
+    [
+        (_inputs(now=1.0), 1.051, "stale input joint_states: 51 ms"),
+        (_inputs(height=0.25), 1.0, "base height 0.25"),
+        (_inputs(quat=(np.cos(0.45), np.sin(0.45), 0, 0)), 1.0, "tilt"),
+    ],
+)
+def test_safety_trips_to_damping(inputs: Inputs, now: float, reason: str) -> None:
+    rt, _ = _walking()
+    decision = rt.step(inputs, now)
+    assert decision.q_des is None and rt.mode is Mode.DAMPING
+    assert decision.transition[:2] == (Mode.WALKING, Mode.DAMPING) and reason in decision.transition[2]
+    assert rt.step(_inputs(), 1.0).q_des is None  # stays in damping
+
+
+def test_nan_observation_and_action_trip() -> None:
+    rt, _ = _walking()
+    bad = _inputs()
+    bad.state.joint_vel[0, 3] = np.nan
+    assert "observation" in rt.step(bad, 1.0).transition[2]
+    rt, _ = _walking(action=np.nan)
+    assert "action" in rt.step(_inputs(), 1.0).transition[2]
+
+
+def test_standing_zeroes_the_velocity_command() -> None:
+    policy = FakePolicy()
+    rt = PolicyRuntime(policy, ROBOT)  # type: ignore[arg-type]
+    rt.request("stand")
+    rt.step(_inputs(), 1.0)
+    from rl_locomotion_policy.observation import observation_slices
+
+    np.testing.assert_allclose(policy.seen[-1][0, observation_slices()["velocity_command"]], [0.0, 0.0])
+    rt.request("walk")
+    rt.step(_inputs(), 1.0)
+    np.testing.assert_allclose(policy.seen[-1][0, observation_slices()["velocity_command"]], [1.0, 0.0])
