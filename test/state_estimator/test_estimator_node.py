@@ -94,8 +94,11 @@ def test_node_estimates_from_sensors_stops_without_imu_and_resumes(start_node, p
     assert node.alive()
 
     # 3. no IMU for longer than 50 ms: diagnostics error, then no odom at all
-    probe.spin_until(lambda: (feeder.publish(imu=False), any(
-        s.level == DiagnosticStatus.ERROR and "no imu/data" in s.message for s in statuses))[1], 5.0, "the IMU timeout")
+    def timed_out() -> bool:
+        feeder.publish(imu=False)
+        return any(s.level == DiagnosticStatus.ERROR and "no valid imu/data" in s.message for s in statuses)
+
+    probe.spin_until(timed_out, 5.0, "the IMU timeout")
     feeder.run(0.05, imu=False)  # anything published before the timeout has arrived by now
     odom.clear()
     feeder.run(0.3, imu=False)

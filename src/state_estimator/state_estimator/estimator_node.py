@@ -129,6 +129,7 @@ class StateEstimatorNode(Node):
         self._gait: tuple[float, dict[str, float]] | None = None  # receive time, fields
         self._gait_source = "none (both feet trusted)"
         self._last: Estimate | None = None
+        self._last_repair_report = -math.inf  # s, node clock
         self._odom_pub = make_publisher(self, "odom")
         self._feet_pub = make_publisher(self, "feet")
         self._summary_pub = make_publisher(self, "diagnostics")
@@ -248,7 +249,8 @@ class StateEstimatorNode(Node):
         except ValueError as err:
             self._reject("estimator", "bad_input", str(err))
             return
-        if est.status in ("repaired", "reset"):
+        if est.status in ("repaired", "reset") and now - self._last_repair_report >= self._p["warn_period"]:
+            self._last_repair_report = now  # throttled: a filter repaired every sample must not flood diagnostics
             health = self._estimator.filter.health
             self._diag.report("warn", f"covariance {est.status}", asymmetry_repairs=health.asymmetry_repairs,
                               definiteness_repairs=health.definiteness_repairs, resets=health.resets)
@@ -267,7 +269,10 @@ class StateEstimatorNode(Node):
         silent = self._now() - self._last_imu_rx
         if silent > self._p["imu_timeout"]:
             self._estimator.reset(keep_position=True)
-            self._set_state("imu_timeout", "error", f"no imu/data for {silent * 1e3:.0f} ms: not publishing")
+            # forget the stamp history: after a simulator reset (clock restarted) every new
+            # sample would otherwise be rejected as out of order for ever
+            self._last_imu_stamp = self._last_joint_stamp = None
+            self._set_state("imu_timeout", "error", f"no valid imu/data for {silent * 1e3:.0f} ms: not publishing")
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self._estimator.reset(keep_position=False)
