@@ -13,11 +13,9 @@ Timing modes (parameter timing_mode):
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 import time
-from dataclasses import asdict
 from typing import Any
 
 import numpy as np
@@ -31,6 +29,7 @@ from humanoid_common import contract, ros_io
 from humanoid_common.robot import load_robot_config
 from mujoco_sim_bridge import messages
 from mujoco_sim_bridge.config import PARAMETER_DEFAULTS, NodeConfig, node_config_from_params
+from mujoco_sim_bridge.recording import save_recording
 from mujoco_sim_bridge.simulator import ModelLoadError, SimState, Simulator, TargetError
 
 _LEVEL = {SimState.HELD: "ok", SimState.RUNNING: "ok", SimState.DAMPING: "warn", SimState.FALLEN: "error"}
@@ -224,8 +223,7 @@ class SimBridgeNode(Node):
             self._viewer.close()
         if self.cfg.record_path and self._recorded:
             times, qpos = zip(*self._recorded, strict=True)
-            np.savez(self.cfg.record_path, time=np.array(times), qpos=np.array(qpos),
-                     terrain=json.dumps(asdict(self.cfg.sim.terrain)))
+            save_recording(self.cfg.record_path, np.array(times), np.array(qpos), self.cfg.sim.terrain)
             self.get_logger().info(f"recorded {len(times)} frames to {self.cfg.record_path}")
 
 
