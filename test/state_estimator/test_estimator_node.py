@@ -8,6 +8,7 @@ import time
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.duration import Duration
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -30,14 +31,20 @@ class Feeder:
         self.gait = make_publisher(probe.node, "gait_phase")
         self.t0 = time.monotonic()
 
-    def _stamp(self):  # type: ignore[no-untyped-def]
-        return self.probe.node.get_clock().now().to_msg()
+    def _stamp(self, offset: float = 0.0):  # type: ignore[no-untyped-def]
+        return (self.probe.node.get_clock().now() + Duration(nanoseconds=int(offset * 1e9))).to_msg()
 
-    def publish(self, imu: bool = True, nan: bool = False) -> None:
+    def publish(self, imu: bool = True, bad: bool = False) -> None:
+        """One good joint_states, gait_phase and (if imu) IMU sample; with bad, also a joint_states
+        missing a joint, a NaN IMU sample and an out-of-order IMU sample (0.1 s in the past)."""
         joints = JointState(name=list(reversed(ROBOT.joint_names)), position=list(reversed(ROBOT.q_ref.tolist())),
                             velocity=[0.0] * 10)
         joints.header.stamp = self._stamp()
         self.joints.publish(joints)
+        if bad:
+            missing = JointState(name=joints.name[1:], position=joints.position[1:], velocity=joints.velocity[1:])
+            missing.header.stamp = self._stamp()
+            self.joints.publish(missing)
         phase = ((time.monotonic() - self.t0) / (2 * ROBOT.step_duration)) % 1.0
         fields = dict.fromkeys(contract.GAIT_PHASE_FIELDS, 0.0)
         fields.update(phase=phase, step_duration=ROBOT.step_duration, right_stance=1.0, left_stance=1.0)
@@ -45,12 +52,19 @@ class Feeder:
         gait.layout.dim = [MultiArrayDimension(label=contract.GAIT_PHASE_LABEL, size=len(fields), stride=len(fields))]
         self.gait.publish(gait)
         if imu:
-            msg = Imu()
-            msg.header.stamp = self._stamp()
-            msg.header.frame_id = contract.FRAME_IMU
-            msg.orientation.w = 1.0
-            msg.linear_acceleration.z = math.nan if nan else 9.81
-            self.imu.publish(msg)
+            self.imu.publish(self._imu(self._stamp()))
+        if bad:
+            self.imu.publish(self._imu(self._stamp(), accel_z=math.nan))
+            self.imu.publish(self._imu(self._stamp(-0.1)))
+
+    @staticmethod
+    def _imu(stamp, accel_z: float = 9.81) -> Imu:  # type: ignore[no-untyped-def]
+        msg = Imu()
+        msg.header.stamp = stamp
+        msg.header.frame_id = contract.FRAME_IMU
+        msg.orientation.w = 1.0
+        msg.linear_acceleration.z = accel_z
+        return msg
 
     def run(self, seconds: float, imu: bool = True) -> None:
         """Publish at about 500 Hz for `seconds`, spinning the probe in between."""
@@ -87,11 +101,19 @@ def test_node_estimates_from_sensors_stops_without_imu_and_resumes(start_node, p
     assert right.position.y < 0 < left.position.y  # [right, left]
     assert abs(right.position.z) < 0.01 and abs(left.position.z) < 0.01
 
-    # 2. NaN IMU samples are rejected and counted (sent until one gets through the best-effort,
-    # keep-last-1 queue); the node keeps running
-    probe.spin_until(lambda: (feeder.publish(nan=True), any(
-        any(kv.key == "imu.non_finite" for kv in s.values) for s in statuses))[1], 10.0, "the NaN count")
+    # 2. bad input (a joint missing, NaN, out-of-order stamps) is rejected and counted, by
+    # reason (sent until each got through the best-effort, keep-last-1 queues); the node runs on
+    reasons = ("joint_states.bad_joints", "imu.non_finite", "imu.out_of_order")
+
+    def counted() -> bool:
+        feeder.publish(bad=True)
+        keys = {kv.key for s in statuses for kv in s.values}
+        return all(r in keys for r in reasons)
+
+    probe.spin_until(counted, 15.0, f"rejection counts {reasons}")
     assert node.alive()
+    feeder.run(0.2)
+    statuses.clear()
 
     # 3. no IMU for longer than 50 ms: diagnostics error, then no odom at all
     def timed_out() -> bool:
