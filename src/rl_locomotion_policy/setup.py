@@ -14,6 +14,8 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", sorted(glob(f"../../config/{PACKAGE}*.yaml"))),
+        # the committed, trained policy and its training record
+        (f"share/{PACKAGE}/policies/walk", sorted(glob("policies/walk/*"))),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
