@@ -6,8 +6,10 @@ from typing import Any
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
 from humanoid_common import ros_io
 from humanoid_common.paths import config_file
@@ -71,5 +73,16 @@ def test_lockstep_node_advances_one_period_per_target_and_damps_when_targets_sto
     )
     # targets stop: after the wall-clock timeout it carries on, and 100 ms of sim time later damps
     probe.spin_until(lambda: "damping" in _states(diagnostics), 15.0, "diagnostics: damping")
+
+    # services: reset puts it back in the harness, release lets go, bridge/damp latches damping
+    for service, state in (("sim/reset", "held"), ("sim/release", "running"), ("bridge/damp", "damping")):
+        answer = probe.call(probe.node.create_client(Trigger, service), Trigger.Request())
+        assert answer.success and f"state {state}" in answer.message, answer.message
+    push = ros_io.make_publisher(probe.node, "sim/push")
+    probe.wait_for_subscribers("sim/push")
+    push.publish(Vector3(x=float("nan")))  # rejected, no crash
+    probe.spin_until(
+        lambda: any("push rejected" in s.message for d in diagnostics for s in d.status), 10.0, "a push warning"
+    )
     assert node.alive(), node.log()
 
