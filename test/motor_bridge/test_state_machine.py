@@ -141,6 +141,12 @@ def test_silent_motor_faults_and_damps_every_motor() -> None:
 def test_enable_refused_while_a_motor_is_silent_and_zero_only_when_disabled() -> None:
     rig = Rig()
     assert rig.core.request("enable", rig.t)[0] is False  # never heard from the motors
+    rig.silent = {0}
+    rig.run(0.1)
+    assert rig.core.state is State.DISABLED  # silent while disabled: reported, no fault
+    assert any("no reply from ['right_hip_yaw']" in e.message for e in rig.core.drain_events())
+    assert rig.core.request("enable", rig.t)[0] is False
+    rig.silent = set()
     rig.run(0.02)
     assert rig.core.request("zero", rig.t) == (True, "zeroed")
     assert all(d == codec.SET_ZERO for _, _, d in rig.core.cycle(rig.t))

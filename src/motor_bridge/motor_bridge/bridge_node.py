@@ -128,7 +128,7 @@ class MotorBridgeNode(Node):
     def _report(self, event: Event, state: str) -> None:
         """State changes always; repeated bad input at most once per THROTTLE per kind."""
         now = time.monotonic()
-        if event.key != "state":
+        if event.key not in ("state", "silent"):  # transitions are never throttled
             if now - self._last_report.get(event.key, -1e9) < THROTTLE:
                 return
             self._last_report[event.key] = now

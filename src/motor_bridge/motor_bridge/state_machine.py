@@ -115,6 +115,7 @@ class BridgeCore:
         self._ramp_from = mmap.robot.q_ref.copy()
         self._target: np.ndarray | None = None
         self._last_target = -math.inf
+        self._silent_disabled: tuple[str, ...] = ()
 
     @property
     def target(self) -> np.ndarray | None:
@@ -229,12 +230,24 @@ class BridgeCore:
             if silent:
                 self._enter(State.FAULT, now, "error", f"fault: no reply from {silent}, all motors damping")
                 return
+        if self.state is State.DISABLED:
+            self._watch_disabled(now)
         if self.state is State.ENABLING and now - self._since >= self.settings.enable_ramp_time:
             self._enter(State.ACTIVE, now, "ok", "active: holding q_ref until joint_targets arrive")
         if (self.state is State.ACTIVE and self._target is not None
                 and now - self._last_target > self.settings.target_timeout):
             self._enter(State.DAMPING, now, "warn",
                         f"damping: no joint_targets for {now - self._last_target:.3f} s")
+
+    def _watch_disabled(self, now: float) -> None:
+        """Disabled motors may be unpowered: report who is silent (on change), do not fault."""
+        silent = tuple(self._silent(now))
+        if silent != self._silent_disabled and now - self._since > self.settings.motor_timeout:
+            if silent:
+                self._emit("warn", "silent", f"disabled: no reply from {list(silent)}")
+            else:
+                self._emit("ok", "silent", "disabled: every motor replies")
+            self._silent_disabled = silent
 
     def _joint_command(self, now: float) -> np.ndarray:
         """Joint-space position command for ENABLING / ACTIVE (rad)."""
