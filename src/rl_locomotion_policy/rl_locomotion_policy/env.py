@@ -186,7 +186,7 @@ class StepTrackingEnv:
         n, nq = len(rows), self.base_model.nq
         state = np.tile(self._init_state, (n, 1))
         qpos = state[:, 1:1 + nq]
-        yaw = self.rng.uniform(-np.pi, np.pi, n)
+        yaw = self.rng.uniform(-self.config.init_yaw_range, self.config.init_yaw_range, n)
         qpos[:, 3:7] = np.stack([np.cos(yaw / 2), np.zeros(n), np.zeros(n), np.sin(yaw / 2)], -1)
         qpos[:, 7:] += self.rng.uniform(-1, 1, (n, self.num_actions)) * self.config.init_joint_noise
         self.state[rows] = state
@@ -210,6 +210,22 @@ class StepTrackingEnv:
             self.sensordata[i] = data.sensordata
 
     # --- stepping -------------------------------------------------------------------------------
+
+    def set_commands(self, commands: np.ndarray, restart_plan: bool = False) -> None:
+        """Fix the planar velocity commands (num_envs, 2), world frame, m/s, and refresh the
+        observation. Resampling still happens every command_resample_s (make it large to
+        keep them). restart_plan: also restart the planner from the current feet and base
+        yaw (use at the start of an episode, so step 0 is planned with these commands)."""
+        self.command[:] = np.asarray(commands, dtype=float).reshape(self.num_envs, 2)
+        if restart_plan:
+            s = self.robot_state()
+            self.planner.reset(np.arange(self.num_envs), s.feet_pos, s.feet_yaw, yaw_of(s.base_quat))
+        self._obs = self._observe()
+
+    def substep_sensor(self, name: str) -> np.ndarray:
+        """(num_envs, substeps, dim): sensor `name` at every physics step of the last step()
+        (each read at the start of its physics step, as sensordata)."""
+        return self._sensor_buf[:, :, self._sensor(name)]
 
     def get_observations(self) -> TensorDict:
         return self._obs
@@ -237,8 +253,15 @@ class StepTrackingEnv:
             return
         interval = round(dr.push_interval_s / self.config.policy_dt)
         rows = np.nonzero((self.episode_length_buf.numpy() % interval == 0) & (self.episode_length_buf.numpy() > 0))[0]
-        if len(rows):
+        if not len(rows):
+            return
+        if dr.push_mode == "add":
+            angle = self.rng.uniform(-np.pi, np.pi, len(rows))
+            self.qvel[rows, 0:2] += dr.push_velocity * np.stack([np.cos(angle), np.sin(angle)], -1)
+        elif dr.push_mode == "set":
             self.qvel[rows, 0:2] = self.rng.uniform(-dr.push_velocity, dr.push_velocity, (len(rows), 2))
+        else:
+            raise ValueError(f"push_mode {dr.push_mode!r} not in ('set', 'add')")
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         cfg = self.config

@@ -14,7 +14,10 @@ class DomainRandomization:
     friction: tuple[float, float] = (0.5, 1.25)
     torso_mass_delta: tuple[float, float] = (-1.0, 1.0)  # kg
     push_interval_s: float = 2.5
-    push_velocity: float = 0.5  # base xy velocity set to U[-v, v], m/s
+    push_velocity: float = 0.5  # m/s, see push_mode
+    # "set": base xy velocity set to U[-v, v]^2 (training); "add": a velocity change of
+    # exactly v in a uniformly random horizontal direction is added (evaluation)
+    push_mode: str = "set"
     model_variants: int = 32  # distinct randomised models shared by the environments
     # uniform observation noise half-widths, per observation term
     obs_noise: tuple[tuple[str, float], ...] = (
@@ -42,6 +45,7 @@ class EnvConfig:
     max_tilt: float = 0.7  # |projected gravity x or y|
     min_base_height: float = 0.3
     init_joint_noise: float = 0.05  # rad, uniform at reset
+    init_yaw_range: float = 3.141592653589793  # rad, initial base yaw in U[-r, r] (0: facing +x)
     seed: int = 0
     nthread: int = 2
     rewards: RewardWeights = field(default_factory=RewardWeights)
