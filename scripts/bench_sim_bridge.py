@@ -14,6 +14,7 @@ Usage: source scripts/env.sh && python scripts/bench_sim_bridge.py [--seconds 5]
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 import time
@@ -55,15 +56,15 @@ def raw_steps_per_second(seconds: float) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def start_bridge(log_dir: Path, *params: str) -> NodeProcess:
+def start_bridge(log_dir: Path, domain: int, *params: str) -> NodeProcess:
     args = ["--params-file", str(config_file("mujoco_sim_bridge.yaml"))]
     for p in params:
         args += ["-p", p]
-    return NodeProcess("mujoco_sim_bridge", "sim_bridge", DOMAIN, log_dir, args)
+    return NodeProcess("mujoco_sim_bridge", "sim_bridge", domain, log_dir, args)
 
 
 def fast_mode_steps_per_second(seconds: float, log_dir: Path) -> float:
-    node = start_bridge(log_dir, "timing_mode:=fast", "sensor_rate:=1000.0")
+    node = start_bridge(log_dir, DOMAIN, "timing_mode:=fast", "sensor_rate:=1000.0")
     probe = RosProbe(DOMAIN, "bench_fast")
     try:
         samples: list[tuple[float, float]] = []
@@ -83,8 +84,8 @@ def fast_mode_steps_per_second(seconds: float, log_dir: Path) -> float:
 
 def realtime_jitter(seconds: float, log_dir: Path) -> tuple[np.ndarray, float]:
     """joint_states inter-arrival periods (s) at a subscriber, and the real-time factor."""
-    node = start_bridge(log_dir, "timing_mode:=realtime")
-    probe = RosProbe(DOMAIN, "bench_realtime")
+    node = start_bridge(log_dir, DOMAIN + 1, "timing_mode:=realtime")
+    probe = RosProbe(DOMAIN + 1, "bench_realtime")
     try:
         arrivals: list[tuple[float, float]] = []
         ros_io.make_subscription(
@@ -114,6 +115,7 @@ def main() -> int:
         raw_after = raw_steps_per_second(args.seconds / 2)
         periods, rtf = realtime_jitter(args.seconds, log_dir)
     raw = 0.5 * (raw_before + raw_after)
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} (1 min) at the end")
     ms = 1e3 * periods
     print(f"raw mj_step (Python loop):       {raw:9.0f} steps/s (before {raw_before:.0f}, after {raw_after:.0f})")
     print(f"fast mode, publishing at 1 kHz:  {fast:9.0f} steps/s = {fast / raw:.3f} x raw mj_step")

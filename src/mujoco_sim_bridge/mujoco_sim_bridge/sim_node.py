@@ -244,6 +244,10 @@ def main(args: list[str] | None = None) -> None:
             executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if rclpy.ok():
+            raise
+        # SIGTERM shut the context down while a callback was publishing: a normal stop
     finally:
         node.close()
         executor.shutdown()
