@@ -67,7 +67,10 @@ def velocity_figure(traces: dict[str, Trace], th: Thresholds, path: Path) -> Non
         ax_c.plot([0, top], [0, top], "k--", lw=0.8, label="command")
     ax_c.set(xlabel="commanded speed (m/s)", ylabel="measured speed along command (m/s)",
              title=f"after {th.settle_s:g} s settling, mean +/- std")
-    ax_c.legend(fontsize=7)
+    if commands:
+        ax_c.legend(fontsize=7)
+    else:
+        ax_c.text(0.5, 0.5, "no surviving episode", ha="center", transform=ax_c.transAxes)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -1,0 +1,204 @@
+"""Evaluation: metric functions on hand-made traces, the env options it adds, an end-to-end
+run of the command on an untrained export, and the committed policy's walk (skipped
+while none is committed)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from humanoid_common.robot import load_robot_config
+from rl_locomotion_policy import eval_metrics as m
+from rl_locomotion_policy.env import StepTrackingEnv
+from rl_locomotion_policy.evaluate import (
+    COMMITTED_POLICY,
+    SCENARIOS,
+    Thresholds,
+    evaluation_env_config,
+    main,
+    run_scenario,
+    scenario_metrics,
+)
+
+ROBOT = load_robot_config()
+TS = 0.35
+
+
+# --- metrics on synthetic traces ----------------------------------------------------------------
+
+
+def test_contact_events_are_the_transitions() -> None:
+    c = np.array([1, 1, 0, 0, 0, 1, 1, 0, 1], bool)  # dt = 0.1, t0 = 1.0
+    ev = m.contact_events(c, 0.1, t0=1.0)
+    np.testing.assert_allclose(ev.liftoff, [1.2, 1.7])
+    np.testing.assert_allclose(ev.touchdown, [1.5, 1.8])
+    assert len(m.contact_events(np.ones(5, bool), 0.1).touchdown) == 0
+
+
+def test_schedule_offsets_follow_the_gait_clock() -> None:
+    # step 0 (t in [0, T_s)) is right stance: right touches down at 0, left lifts off at 0
+    assert m.scheduled_phase_offset(m.RIGHT, "touchdown", TS) == 0.0
+    assert m.scheduled_phase_offset(m.LEFT, "liftoff", TS) == 0.0
+    assert m.scheduled_phase_offset(m.RIGHT, "liftoff", TS) == TS
+    assert m.scheduled_phase_offset(m.LEFT, "touchdown", TS) == TS
+    np.testing.assert_allclose(m.schedule_errors(np.array([0.72, 1.35, 0.0]), 0.0, 0.7), [0.02, 0.05, 0.0],
+                               atol=1e-12)
+
+
+def test_contact_timing_errors_of_a_late_gait() -> None:
+    """A perfect alternating gait delayed by 15 ms: every event is 15 ms off."""
+    dt = 0.001
+    t = np.arange(int(3.0 / dt)) * dt
+    n = np.floor((t - 0.015) / TS + 1e-9).astype(int)
+    right = (n % 2 == 0) | (t < 0.015)
+    left = (n % 2 == 1) | (t < 0.015)
+    errors = m.contact_timing_errors(np.stack([right, left], -1), dt, TS, t_min=0.5)
+    # events at k T_s + 15 ms for k = 2..8 (t >= 0.5), one touchdown and one lift-off each
+    assert len(errors) == 2 * 7
+    np.testing.assert_allclose(errors, 0.015, atol=1e-9)
+    # early by 30 ms reads the same
+    np.testing.assert_allclose(m.schedule_errors(np.array([0.67]), 0.0, 0.7), [0.03], atol=1e-12)
+
+
+def test_swing_step_of_touchdown_matches_the_nearest_scheduled_end() -> None:
+    # left swings in even steps (ends at 0.35, 1.05, ...), right in odd ones (ends 0.70, 1.40, ...)
+    assert m.swing_step_of_touchdown(0.36, m.LEFT, TS) == 0
+    assert m.swing_step_of_touchdown(1.00, m.LEFT, TS) == 2
+    assert m.swing_step_of_touchdown(0.68, m.RIGHT, TS) == 1
+    assert m.swing_step_of_touchdown(1.45, m.RIGHT, TS) == 3
+    assert m.swing_step_of_touchdown(0.02, m.RIGHT, TS) == -1
+
+
+def test_touchdown_error_against_the_target_of_the_swing_step() -> None:
+    """Left foot lands at 0.36 s, 3 cm and 4 cm from its step-0 target: error 5 cm; a later
+    target (step 1: left is stance, target = its support) must not be used."""
+    dt, pdt = 0.001, 0.01
+    T = 800
+    contact = np.ones((T, 2), bool)
+    contact[10:360, m.LEFT] = False  # lift-off 0.01 s, touchdown 0.36 s
+    feet = np.zeros((T, 2, 2))
+    feet[360:, m.LEFT] = [0.33, 0.34]
+    targets = np.zeros((T // 10, 2, 2))
+    targets[:35, m.LEFT] = [0.30, 0.30]  # step 0 plan
+    targets[35:, m.LEFT] = [0.33, 0.34]  # step 1: the support foot where it landed
+    err, actual, desired = m.touchdown_errors(contact, feet, dt, targets, pdt, TS)
+    np.testing.assert_allclose(err, [0.05], atol=1e-12)
+    np.testing.assert_allclose(actual, [[0.33, 0.34]])
+    np.testing.assert_allclose(desired, [[0.30, 0.30]])
+    assert len(m.touchdown_errors(contact, feet, dt, targets, pdt, TS, t_min=0.5)[0]) == 0
+
+
+def test_windowed_velocity_errors() -> None:
+    dt = 0.01
+    s = 500  # 5 s
+    cmd = np.tile([0.5, 0.0], (s, 1))
+    vel = np.tile([0.6, 0.0], (s, 1))
+    vel[300:400] = [0.5, 0.3]  # window [3, 4): mean (0.5, 0.3) -> error 0.3
+    vel[200:300:2] = [0.8, 0.0]  # window [2, 3): mean 0.7 -> error 0.2
+    err = m.windowed_velocity_errors(vel, cmd, dt, 1.0, 2.0)
+    np.testing.assert_allclose(err, [0.2, 0.3, 0.1], atol=1e-12)
+    # a fall at 3.5 s keeps only the window that ended before it
+    np.testing.assert_allclose(m.windowed_velocity_errors(vel, cmd, dt, 1.0, 2.0, alive_s=3.5), [0.2],
+                               atol=1e-12)
+    assert len(m.windowed_velocity_errors(vel[:150], cmd[:150], dt)) == 0
+
+
+def test_heading_follow_time() -> None:
+    dt = 0.01
+    t = np.arange(1000) * dt
+    # yaw ramps from 0 to pi/2 between 6 s and 8 s, target pi/2, tolerance 0.3 rad:
+    # inside from yaw >= pi/2 - 0.3, i.e. t = 6 + 2 (1 - 0.3 / (pi/2)) = 7.618 s
+    yaw = np.clip((t - 6.0) / 2.0, 0.0, 1.0) * np.pi / 2
+    follow = m.heading_follow_time(yaw, np.pi / 2, dt, 6.0, 0.3, 1.0)
+    assert follow == pytest.approx(2.0 * (1 - 0.3 / (np.pi / 2)), abs=dt)
+    # a brief excursion inside the band that does not last hold_s does not count
+    wobble = np.zeros(1000)
+    wobble[650:660] = np.pi / 2
+    wobble[920:] = np.pi / 2
+    assert m.heading_follow_time(wobble, np.pi / 2, dt, 6.0, 0.3, 1.0) == float("inf")  # 1 s hold does not fit
+    assert m.heading_follow_time(wobble, np.pi / 2, dt, 6.0, 0.3, 0.5) == pytest.approx(3.2)
+    # wrap-around: yaw near -pi follows a target of +pi
+    assert m.heading_follow_time(np.full(300, -3.1), np.pi, dt, 0.0, 0.3, 1.0) == 0.0
+
+
+def test_survival_share() -> None:
+    assert m.survival_share(np.array([np.inf, 3.0, np.inf, np.inf])) == 0.75
+
+
+# --- the environment options the evaluation uses ------------------------------------------------
+
+
+def test_added_pushes_change_velocity_by_exactly_v_and_training_default_is_unchanged() -> None:
+    cfg = replace(evaluation_env_config(4, 1.0, seed=3, threads=1), physics_dt=0.002)
+    env = StepTrackingEnv(cfg, ROBOT)
+    assert np.allclose(env.qpos[:, 3:7], [1, 0, 0, 0])  # init_yaw_range 0: facing +x
+    env.set_commands(np.tile([0.5, 0.0], (4, 1)), restart_plan=True)
+    assert np.allclose(env.command, [0.5, 0.0])
+    env.episode_length_buf[:] = round(5.0 / cfg.policy_dt)
+    before = env.qvel[:, 0:2].copy()
+    env._apply_pushes()
+    np.testing.assert_allclose(np.linalg.norm(env.qvel[:, 0:2] - before, axis=1), 0.3)
+    env.close()
+    from rl_locomotion_policy.env_config import DomainRandomization, EnvConfig
+
+    assert DomainRandomization().push_mode == "set" and EnvConfig().init_yaw_range == pytest.approx(np.pi)
+
+
+# --- the command end to end ----------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def untrained_policy(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from rl_locomotion_policy.train import main as train
+
+    run = tmp_path_factory.mktemp("run")
+    assert train(["--iterations", "1", "--num-envs", "4", "--run-dir", str(run), "--threads", "1",
+                  "--save-interval", "1"]) == 0
+    return run / "exported" / "policy.pt"
+
+
+@pytest.mark.slow
+def test_evaluate_command_writes_summary_and_figures(untrained_policy: Path, tmp_path: Path) -> None:
+    out = tmp_path / "eval"
+    rc = main(["--policy", str(untrained_policy), "--out", str(out), "--episodes", "2", "--duration", "1.0",
+               "--threads", "1", "--scenarios", "forward_0.5", "turn_90"])
+    assert rc == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["scenarios"]) == {"forward_0.5", "turn_90"}
+    s = summary["scenarios"]["forward_0.5"]
+    assert s["episodes"] == 2 and 0.0 <= s["survival"] <= 1.0 and isinstance(s["pass"], bool)
+    assert summary["settings"]["physics_dt"] == 0.001
+    assert summary["settings"]["randomization"]["push_mode"] == "add"
+    assert "heading_follow_share" in summary["scenarios"]["turn_90"]
+    assert summary["pass"] is False  # an untrained policy cannot pass
+    for name in ("velocity_tracking.png", "contact_schedule.png", "footsteps.png", "heading.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+
+
+def test_missing_policy_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["--policy", str(tmp_path / "nope.pt"), "--out", str(tmp_path)]) == 2
+    assert "policy file not found" in capsys.readouterr().err
+
+
+# --- the committed policy --------------------------------------------------------------------------
+
+
+@pytest.mark.skipif(not COMMITTED_POLICY.is_file(),
+                    reason=f"no committed policy at {COMMITTED_POLICY} yet (issue 6, item 5)")
+def test_committed_policy_stands_and_walks() -> None:
+    from rl_locomotion_policy.export import load_policy
+
+    policy = load_policy(COMMITTED_POLICY, ROBOT)
+    forward = next(s for s in SCENARIOS if s.name == "forward_0.5")
+    stand = next(s for s in SCENARIOS if s.name == "forward_0.0")
+    torch.set_num_threads(1)
+    walk = run_scenario(policy, forward, episodes=2, duration_s=3.0, seed=0, robot=ROBOT, threads=1)
+    assert np.all(~np.isfinite(walk.fall_s)), f"fell at {walk.fall_s} s"
+    assert np.all(walk.base_xy[:, -1, 0] - walk.base_xy[:, 0, 0] > 0.5)
+    still = run_scenario(policy, stand, episodes=2, duration_s=3.0, seed=0, robot=ROBOT, threads=1)
+    assert scenario_metrics(still, Thresholds())["survival"] == 1.0
