@@ -187,11 +187,14 @@ class LinearKalmanFilter:
         self.initialised = True
 
     def predict(self, dt: float, accel_world: np.ndarray, trust: np.ndarray) -> None:
-        """x <- A x + B a; P <- A P A^T + Q (A, B cached per dt)."""
+        """x <- A x + B a (written out); P <- A P A^T + Q (A cached per dt)."""
         if dt != self._dt:
             self._a, self._b = transition(dt)
             self._dt = dt
-        self.x = self._a @ self.x + self._b @ accel_world
+        x = self.x.copy()
+        x[P_BASE] += dt * x[V_BASE] + (0.5 * dt * dt) * accel_world  # p += dt v + dt^2/2 a  (= A x + B a)
+        x[V_BASE] += dt * accel_world  # v += dt a; feet unchanged (random walk)
+        self.x = x
         self.P = self._a @ self.P @ self._a.T
         self.P[self._diag] += process_noise(dt, trust, self.cfg)
 

@@ -69,7 +69,7 @@ class LegKinematics:
         if not (np.allclose(imu.pos, 0.0) and np.allclose(imu.quat, [1, 0, 0, 0])):
             raise ValueError(f"{model_path}: site {IMU_SITE!r} must be at the base origin with the base axes")
         self._data.qpos[:7] = [0, 0, 0, 1, 0, 0, 0]  # base at the identity: outputs in the base frame
-        self._jacp = np.zeros((3, model.nv))
+        self._jacp = np.zeros((2, 3, model.nv))  # per sole, reused
 
     @property
     def num_joints(self) -> int:
@@ -82,14 +82,11 @@ class LegKinematics:
         data.qpos[self._qpos_adr] = q
         mujoco.mj_kinematics(model, data)  # site_xpos / site_xmat in the base frame
         mujoco.mj_comPos(model, data)  # cdof, needed by mj_jacSite
-        positions = np.empty((2, 3))
-        rotations = np.empty((2, 3, 3))
-        jacobians = np.empty((2, 3, self.num_joints))
         for k, site in enumerate(self._sole_ids):
-            positions[k] = data.site_xpos[site]
-            rotations[k] = data.site_xmat[site].reshape(3, 3)
-            mujoco.mj_jacSite(model, data, self._jacp, None, site)
-            jacobians[k] = self._jacp[:, self._dof_adr]  # columns of the leg joints only
+            mujoco.mj_jacSite(model, data, self._jacp[k], None, site)  # (3, nv) world = base frame
+        positions = data.site_xpos[self._sole_ids]  # fancy indexing copies: (2, 3)
+        rotations = data.site_xmat[self._sole_ids].reshape(2, 3, 3)
+        jacobians = self._jacp[:, :, self._dof_adr]  # columns of the leg joints only: (2, 3, 10)
         return positions, rotations, jacobians
 
     def feet(
