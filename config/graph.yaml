@@ -6,7 +6,8 @@
 # `ground_truth_remaps` apply when the state source is ground_truth.
 bridge: sim
 state_source: estimator
-use_sim_time: true
+# Nodes run on the simulator's /clock with the sim bridge; hardware has no /clock.
+use_sim_time: {sim: true, can: false}
 namespace: ""
 nodes:
   - name: sim_bridge
@@ -14,6 +15,9 @@ nodes:
     executable: sim_bridge
     params: [mujoco_sim_bridge.yaml]
     bridge: sim
+    # the clock source runs on wall time: on its own /clock its timers (realtime stepping,
+    # the lockstep watchdog) would wait for a clock that only they advance
+    use_sim_time: false
   - name: motor_emulator
     package: motor_bridge
     executable: motor_emulator

@@ -31,9 +31,16 @@ class NodeSpec:
     parameters: dict[str, object] = field(default_factory=dict)
     # A node that may finish (e.g. a scripted driver); its exit status ends the graph.
     finishes_graph: bool = False
+    # Per-node override of the graph's use_sim_time. The clock source (the simulator) must
+    # say false: on its own /clock its timers would wait for a clock only they advance.
+    use_sim_time: bool | None = None
+
+    def sim_time(self, graph_default: bool) -> bool:
+        """Whether this node runs on /clock: its own setting, else the graph's."""
+        return graph_default if self.use_sim_time is None else self.use_sim_time
 
     def ros_args(self, namespace: str = "", use_sim_time: bool = False) -> list[str]:
-        """Command-line arguments the way `ros2 run` passes them."""
+        """Command-line arguments the way `ros2 run` passes them (use_sim_time: the graph's)."""
         args = [*self.arguments, "--ros-args", "-r", f"__node:={self.name}"]
         if namespace:
             args += ["-r", f"__ns:={namespace}"]
@@ -41,7 +48,7 @@ class NodeSpec:
             args += ["--params-file", str(path)]
         for key, value in self.parameters.items():
             args += ["-p", f"{key}:={_param_literal(value)}"]
-        if use_sim_time:
+        if self.sim_time(use_sim_time):
             args += ["-p", "use_sim_time:=true"]
         for src, dst in self.remaps:
             args += ["-r", f"{src}:={dst}"]
@@ -109,6 +116,7 @@ def load_graph(
                 arguments=tuple(str(a) for a in entry.get("arguments", [])),
                 parameters={**(entry.get("parameters") or {}), **overrides.get(entry["name"], {})},
                 finishes_graph=bool(entry.get("finishes_graph", False)),
+                use_sim_time=None if entry.get("use_sim_time") is None else bool(entry["use_sim_time"]),
             )
         )
     unknown = set(overrides) - {n.name for n in nodes}
@@ -119,9 +127,20 @@ def load_graph(
         raise GraphError(f"{path}: duplicate node names in {names}")
     return Graph(
         nodes=tuple(nodes),
-        use_sim_time=bool(raw.get("use_sim_time", False)),
+        use_sim_time=_graph_sim_time(raw.get("use_sim_time", False), bridge, path),
         namespace=str(raw.get("namespace", "")),
     )
+
+
+def _graph_sim_time(value: object, bridge: str, path: Path) -> bool:
+    """use_sim_time: a bool, or a mapping per bridge ({sim: true, can: false}: hardware has no /clock)."""
+    if isinstance(value, dict):
+        if bridge not in value:
+            raise GraphError(f"{path}: use_sim_time has no entry for bridge {bridge!r}")
+        value = value[bridge]
+    if not isinstance(value, bool):
+        raise GraphError(f"{path}: use_sim_time must be true/false or a mapping per bridge, got {value!r}")
+    return value
 
 
 def _resolve_param_file(graph_path: Path, name: str, where: str) -> Path:

@@ -1,0 +1,51 @@
+# The demo's graph (humanoid_common.walk_demo, scripts/demo.sh): the nodes of graph.yaml
+# with the parameters of a deterministic, headless closed loop. A test checks the node
+# list matches graph.yaml; only the `parameters:` below differ.
+#   sim_bridge       timing_mode lockstep: one joint_targets message advances one policy
+#                    period, so the loop runs as fast as the slowest node allows and never
+#                    drops behind real time on a loaded machine.
+#   footstep_planner trigger odom: one plan per estimator odom (the lockstep chain
+#                    sim -> estimator -> planner -> policy -> sim).
+#   policy           autostart none: the driver requests policy/stand once every input is
+#                    flowing, so the first target (which releases the harness) never
+#                    answers inputs that were stamped before /clock arrived.
+bridge: sim
+state_source: estimator
+use_sim_time: {sim: true, can: false}
+namespace: ""
+nodes:
+  - name: sim_bridge
+    package: mujoco_sim_bridge
+    executable: sim_bridge
+    params: [mujoco_sim_bridge.yaml]
+    bridge: sim
+    use_sim_time: false  # the clock source runs on wall time (see graph.yaml)
+    parameters: {timing_mode: lockstep}
+  - name: motor_emulator
+    package: motor_bridge
+    executable: motor_emulator
+    params: [motor_bridge.yaml]
+    bridge: can
+  - name: motor_bridge
+    package: motor_bridge
+    executable: motor_bridge
+    params: [motor_bridge.yaml]
+    bridge: can
+  - name: state_estimator
+    package: state_estimator
+    executable: state_estimator
+    params: [state_estimator.yaml]
+    state_source: estimator
+  - name: footstep_planner
+    package: lip_footstep_planner
+    executable: footstep_planner
+    params: [lip_footstep_planner.yaml]
+    parameters: {trigger: odom}
+    remaps: {cmd_vel: policy/cmd_vel}
+    ground_truth_remaps: {odom: ground_truth/odom, feet: ground_truth/feet}
+  - name: policy
+    package: rl_locomotion_policy
+    executable: policy
+    params: [rl_locomotion_policy.yaml]
+    parameters: {autostart: none, trigger: gait_phase}
+    ground_truth_remaps: {odom: ground_truth/odom, feet: ground_truth/feet}
