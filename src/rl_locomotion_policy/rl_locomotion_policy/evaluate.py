@@ -225,6 +225,19 @@ def scenario_metrics(trace: Trace, th: Thresholds) -> dict:
     return out
 
 
+DEFINITIONS = {
+    "survival": "share of episodes without a termination over the whole episode",
+    "velocity_mae": "mean over 1 s non-overlapping windows from 2 s (settling) to the fall/end of "
+                    "|mean base planar velocity - mean command| (planar norm, world frame), m/s",
+    "touchdown_error_median": "median horizontal distance, sole at touchdown vs the planner's desired step of "
+                              "the swing step scheduled to end nearest to it, touchdowns after 2 s, m",
+    "timing_error_median": "median |event time - nearest scheduled event of the same foot and kind| over "
+                           "touchdowns and lift-offs after 2 s, 1 kHz contact traces (touch > 1 N), s",
+    "heading_follow_share": "share of episodes whose yaw is within 0.3 rad of atan2(new command) for 1 s "
+                            "starting at most 3 s after the change, without a fall",
+}
+
+
 @dataclass
 class Summary:
     policy: str
@@ -235,7 +248,8 @@ class Summary:
 
     def to_json(self) -> str:
         return json.dumps({"policy": self.policy, "settings": self.settings, "thresholds": self.thresholds,
-                           "scenarios": self.scenarios, "pass": self.passed}, indent=2)
+                           "definitions": DEFINITIONS, "scenarios": self.scenarios, "pass": self.passed},
+                          indent=2)
 
 
 def format_table(scenarios: dict) -> str:
