@@ -36,6 +36,14 @@
     # apex (about 0.06-0.1 m) and above stance-foot differences on flat ground (< 1 cm).
     # Set <= 0 on stairs or rough terrain.
     contact_height_threshold: 0.05
+    # Point of a stance foot assumed still: "rolling" = toe/heel blend weighted to the lower
+    # one (the line foot rocks about its toe or heel: in MuJoCo physics, held and swayed,
+    # this cut the vertical velocity error from 0.020 to 0.003 m/s RMSE and the height
+    # error from 1.1 cm to 3 mm); "sole" = the mid-foot sole site.
+    contact_point: rolling
+    # Width (m) of that blend: w_toe = 1 / (1 + exp((z_toe - z_heel) / width)). 3 mm: of
+    # 1, 3, 6, 12 mm it gave the lowest vertical and lateral errors in that check.
+    contact_blend_width: 0.003
     # Terrain height under a stance foot (flat ground at the odom origin's height).
     ground_height: 0.0
 

@@ -7,14 +7,15 @@ import numpy as np
 import pytest
 
 from humanoid_common.robot import load_robot_config
-from state_estimator.kinematics import LegKinematics, quat_to_matrix, skew
+from state_estimator.kinematics import LegKinematics, quat_to_matrix, skew, toe_weight
 
 ROBOT = load_robot_config()
 
 
 @pytest.fixture(scope="module")
 def kin() -> LegKinematics:
-    return LegKinematics(ROBOT.model_path, ROBOT.joint_names)
+    """The mid-foot sole point (contact_point='sole'), whose velocity is its derivative."""
+    return LegKinematics(ROBOT.model_path, ROBOT.joint_names, contact_point="sole")
 
 
 def _rot_z(yaw: float) -> np.ndarray:
@@ -79,3 +80,29 @@ def test_quat_to_matrix_matches_mujoco() -> None:
 def test_bad_joint_name_is_named() -> None:
     with pytest.raises(ValueError, match="right_hip_yow"):
         LegKinematics(ROBOT.model_path, ("right_hip_yow", *ROBOT.joint_names[1:]))
+
+
+def test_toe_weight_hand_computed() -> None:
+    assert toe_weight(0.0, 0.0, 0.003) == pytest.approx(0.5)  # level foot: mid-sole
+    assert toe_weight(-0.003, 0.0, 0.003) == pytest.approx(1 / (1 + np.exp(-1)))  # toe 1 width lower: 0.731
+    assert toe_weight(0.02, 0.0, 0.003) == pytest.approx(0.0, abs=2e-3)  # on the heel
+    assert toe_weight(-1.0, 0.0, 0.003) == pytest.approx(1.0)  # no overflow
+
+
+def test_rolling_contact_point_blends_toe_and_heel_towards_the_lower(kin: LegKinematics) -> None:
+    rolling = LegKinematics(ROBOT.model_path, ROBOT.joint_names, contact_point="rolling", blend_width=0.003)
+    rng = np.random.default_rng(5)
+    q, qd, gyro = ROBOT.q_ref + rng.uniform(-0.1, 0.1, 10), rng.uniform(-1, 1, 10), rng.uniform(-1, 1, 3)
+    rot = quat_to_matrix(np.array([0.98, 0.05, 0.1, 0.1]))
+    out = rolling.feet(q, qd, rot, gyro)
+    p_body, _, jac = rolling.toe_heel_frame(q)
+    p_world = p_body @ rot.T
+    v_world = (np.cross(gyro, p_body) + jac @ qd) @ rot.T  # slow obvious reference
+    for f in range(2):
+        toe, heel = 2 * f, 2 * f + 1
+        w = 1 / (1 + np.exp((p_world[toe, 2] - p_world[heel, 2]) / 0.003))
+        np.testing.assert_allclose(out.position[f], w * p_world[toe] + (1 - w) * p_world[heel], atol=1e-12)
+        np.testing.assert_allclose(out.velocity[f], w * v_world[toe] + (1 - w) * v_world[heel], atol=1e-12)
+    np.testing.assert_allclose(out.heading, kin.feet(q, qd, rot, gyro).heading, atol=1e-12)  # same foot axes
+    with pytest.raises(ValueError, match="contact_point"):
+        LegKinematics(ROBOT.model_path, ROBOT.joint_names, contact_point="heel")

@@ -6,9 +6,10 @@ gyro in the IMU site frame, accelerometer = specific force) rather than against 
 generator in synthetic.py. It is not the closed-loop validation of issue 5 item 4b
 (that needs the walking policy and the simulator node).
 
-Finding it pins: with Kp = 30 the line-contact feet rock heel-to-toe by up to ~2 cm
-while swayed, so the sole point (mid-foot) is not stationary during "stance"; the vertical
-velocity error (RMSE ~0.02 m/s) and the height error (~1 cm) are that motion, not noise.
+With Kp = 30 the line-contact feet rock heel-to-toe by up to ~2 cm while swayed, so the
+mid-foot sole point is not still in "stance": with contact_point="sole" the vertical
+velocity RMSE is ~0.02 m/s and the height error ~1 cm; the default "rolling" contact point
+(toe/heel blend towards the lower) brings them to ~0.003 m/s and ~3 mm.
 """
 
 from __future__ import annotations
@@ -41,14 +42,15 @@ def _harness(model: mujoco.MjModel, data: mujoco.MjData, t: float) -> None:
     data.xfrc_applied[base, 3:] = -300.0 * tilt - 30.0 * data.qvel[3:6]
 
 
-def test_held_and_swayed_robot_in_physics() -> None:
+def run_held(contact_point: str) -> tuple[np.ndarray, float, float]:
+    """Velocity RMSE (3,) m/s, max height error (m) and max horizontal speed (m/s) after SETTLE."""
     model = mujoco.MjModel.from_xml_path(str(ROBOT.model_path))
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, model.key("q_ref").id)
     data.ctrl[:] = ROBOT.motor_from_joint @ ROBOT.q_ref  # motor-space targets
     qpos = [model.jnt_qposadr[model.joint(n).id] for n in ROBOT.joint_names]
     qvel = [model.jnt_dofadr[model.joint(n).id] for n in ROBOT.joint_names]
-    est = BaseStateEstimator(LegKinematics(ROBOT.model_path, ROBOT.joint_names))
+    est = BaseStateEstimator(LegKinematics(ROBOT.model_path, ROBOT.joint_names, contact_point=contact_point))
     dt = model.opt.timestep
     v_err, h_err, speeds = [], [], []
     for i in range(round(DURATION / dt)):
@@ -63,8 +65,14 @@ def test_held_and_swayed_robot_in_physics() -> None:
         speeds.append(np.linalg.norm(v_true[:2]))
     after = np.arange(len(v_err)) * dt > SETTLE
     v_err, h_err = np.array(v_err)[after], np.array(h_err)[after]
-    rmse = np.sqrt(np.mean(v_err**2, axis=0))
-    assert max(speeds) > 0.2  # it really is swayed
-    assert rmse[0] < 0.015 and rmse[1] < 0.015, f"horizontal velocity RMSE {rmse[:2]} m/s"
-    assert rmse[2] < 0.03, f"vertical velocity RMSE {rmse[2]} m/s (heel-toe rocking)"
-    assert np.abs(h_err).max() < 0.015, f"height error {np.abs(h_err).max()} m"
+    return np.sqrt(np.mean(v_err**2, axis=0)), float(np.abs(h_err).max()), max(speeds)
+
+
+def test_held_and_swayed_robot_in_physics() -> None:
+    rmse, height, speed = run_held("rolling")
+    assert speed > 0.2  # it really is swayed
+    assert rmse[0] < 0.02 and rmse[1] < 0.02, f"horizontal velocity RMSE {rmse[:2]} m/s"
+    assert rmse[2] < 0.01, f"vertical velocity RMSE {rmse[2]} m/s"
+    assert height < 0.005, f"height error {height} m"
+    rmse_sole, height_sole, _ = run_held("sole")  # the rocking foot, seen by the mid-sole point
+    assert rmse_sole[2] > 2 * rmse[2] and height_sole > height

@@ -53,6 +53,7 @@ NODE_PARAMETERS: dict[str, float] = {
     "trust_window": 0.2,
     "contact_height_threshold": 0.05,
     "ground_height": 0.0,
+    "contact_blend_width": 0.003,
 }
 WATCHDOG_PERIOD = 0.01  # s: how often the IMU timeout is checked
 
@@ -119,7 +120,9 @@ class StateEstimatorNode(Node):
         self._names = robot.joint_names
         self._index_of = {name: i for i, name in enumerate(robot.joint_names)}
         self._step_duration = robot.step_duration
-        self._estimator = BaseStateEstimator(LegKinematics(robot.model_path, robot.joint_names), self._config())
+        kinematics = LegKinematics(robot.model_path, robot.joint_names, self._contact_point,
+                                   self._p["contact_blend_width"])
+        self._estimator = BaseStateEstimator(kinematics, self._config())
         self.rejects = RejectCounter()
         self.state = "waiting"
         self._last_imu_stamp: float | None = None
@@ -142,12 +145,14 @@ class StateEstimatorNode(Node):
         self.create_timer(1.0 / contract.DIAGNOSTICS_RATE, self._publish_summary)
         self.get_logger().info(
             f"state estimator ready: imu/data + joint_states + gait_phase -> odom, feet "
-            f"(imu_timeout {self._p['imu_timeout']} s, contact check {self._p['contact_height_threshold']} m)"
+            f"(imu_timeout {self._p['imu_timeout']} s, contact point {self._contact_point}, "
+            f"contact check {self._p['contact_height_threshold']} m)"
         )
 
     # --- parameters ----------------------------------------------------------------------
     def _declare_parameters(self) -> dict[str, float]:
         values = {name: float(self.declare_parameter(name, default).value) for name, default in NODE_PARAMETERS.items()}
+        self._contact_point = str(self.declare_parameter("contact_point", "rolling").value)
         defaults = KalmanConfig()
         kalman = {
             f.name: float(self.declare_parameter(f"kalman.{f.name}", float(getattr(defaults, f.name))).value)

@@ -5,6 +5,14 @@ A private MjModel/MjData pair runs only ``mj_kinematics`` + ``mj_comPos`` (what
 and Jacobian comes out in the BASE frame. The IMU site sits at the base origin with the
 base axes (checked at construction), so the IMU orientation is the base orientation.
 
+Contact point of a foot (the point the filter assumes still in stance):
+- "sole": the mid-foot sole site (``*_sole``);
+- "rolling" (default): the line foot rocks about its toe or heel, so the contact point is a
+  blend of the toe and heel sites weighted towards the lower one (in the world):
+  w_toe = 1 / (1 + exp((z_toe - z_heel) / blend_width)); a flat foot gives the mid-foot
+  point, a foot on its toe the toe. Its velocity is the velocity of that material point
+  (the weights are not differentiated): w v_toe + (1 - w) v_heel.
+
 Conventions: world = odom axes; R = world_from_base rotation (from the IMU quaternion);
 feet rows are [right, left] (humanoid_common.contract.FEET); joint vectors are in the
 robot configuration's joint order (right leg, then left), shape (10,).
@@ -12,6 +20,7 @@ robot configuration's joint order (right leg, then left), shape (10,).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,17 +29,19 @@ import mujoco
 import numpy as np
 
 SOLE_SITES: tuple[str, str] = ("right_sole", "left_sole")
+TOE_HEEL_SITES: tuple[str, str, str, str] = ("right_toe", "right_heel", "left_toe", "left_heel")
 IMU_SITE = "imu"
+CONTACT_POINTS = ("sole", "rolling")
 
 
 @dataclass(frozen=True)
 class FeetKinematics:
-    """Sole kinematics relative to the base, expressed in world axes. Rows [right, left]."""
+    """Contact-point kinematics relative to the base, in world axes. Rows [right, left]."""
 
-    position: np.ndarray  # (2, 3) m: p_sole - p_base, world axes
-    velocity: np.ndarray  # (2, 3) m/s: d/dt (p_sole - p_base), world axes, base rotation included
-    heading: np.ndarray  # (2,) rad: yaw of each sole's x axis in the world, in (-pi, pi]
-    position_body: np.ndarray  # (2, 3) m: p_sole - p_base in the base frame
+    position: np.ndarray  # (2, 3) m: p_contact - p_base, world axes
+    velocity: np.ndarray  # (2, 3) m/s: velocity of that material point relative to the base, world axes
+    heading: np.ndarray  # (2,) rad: yaw of each foot's x axis in the world, in (-pi, pi]
+    position_body: np.ndarray  # (2, 3) m: p_contact - p_base in the base frame
 
 
 def quat_to_matrix(quat_wxyz: np.ndarray) -> np.ndarray:
@@ -47,11 +58,28 @@ def yaw_of(rotation: np.ndarray) -> float:
     return float(np.arctan2(rotation[1, 0], rotation[0, 0]))
 
 
-class LegKinematics:
-    """Sole positions, velocities and headings from joint angles, on a private model/data."""
+def skew(w: np.ndarray) -> np.ndarray:
+    """Cross-product matrix [w]x (3, 3) with [w]x p = w x p (np.cross is slow on tiny arrays)."""
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
-    def __init__(self, model_path: Path | str, joint_names: Sequence[str]) -> None:
-        """Load the MJCF; joint_names gives the order of q and qd (10 hinge joints)."""
+
+def toe_weight(z_toe: float, z_heel: float, blend_width: float) -> float:
+    """Weight (0..1) of the toe in the rolling contact point: 1 / (1 + exp((z_toe - z_heel) / width));
+    0.5 for a level foot, -> 1 when the toe is lower by several widths."""
+    return 1.0 / (1.0 + math.exp(max(-50.0, min(50.0, (z_toe - z_heel) / blend_width))))
+
+
+class LegKinematics:
+    """Foot contact points, velocities and headings from joint angles, on a private model/data."""
+
+    def __init__(self, model_path: Path | str, joint_names: Sequence[str], contact_point: str = "rolling",
+                 blend_width: float = 0.003) -> None:
+        """Load the MJCF; joint_names gives the order of q and qd (10 hinge joints);
+        contact_point in CONTACT_POINTS; blend_width (m) of the rolling toe/heel blend."""
+        if contact_point not in CONTACT_POINTS:
+            raise ValueError(f"contact_point must be one of {CONTACT_POINTS}, got {contact_point!r}")
+        if not blend_width > 0.0:
+            raise ValueError(f"blend_width must be > 0, got {blend_width!r}")
         self._model = mujoco.MjModel.from_xml_path(str(model_path))
         self._data = mujoco.MjData(self._model)
         model = self._model
@@ -62,54 +90,74 @@ class LegKinematics:
         except KeyError as err:
             raise ValueError(f"joint_names: {err} is not a joint of {model_path}") from err
         self.joint_names: tuple[str, ...] = tuple(joint_names)
+        self.contact_point = contact_point
+        self.blend_width = float(blend_width)
         self._qpos_adr = np.array([model.jnt_qposadr[i] for i in ids], dtype=int)
         self._dof_adr = np.array([model.jnt_dofadr[i] for i in ids], dtype=int)
         self._sole_ids = [model.site(name).id for name in SOLE_SITES]
+        self._toe_heel_ids = [model.site(name).id for name in TOE_HEEL_SITES]
         imu = model.site(IMU_SITE)
         if not (np.allclose(imu.pos, 0.0) and np.allclose(imu.quat, [1, 0, 0, 0])):
             raise ValueError(f"{model_path}: site {IMU_SITE!r} must be at the base origin with the base axes")
         self._data.qpos[:7] = [0, 0, 0, 1, 0, 0, 0]  # base at the identity: outputs in the base frame
-        self._jacp = np.zeros((2, 3, model.nv))  # per sole, reused
+        self._jacp = np.zeros((4, 3, model.nv))  # per site, reused
 
     @property
     def num_joints(self) -> int:
         return len(self.joint_names)
 
-    def body_frame(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Sole positions (2, 3) m, orientations (2, 3, 3) and position Jacobians (2, 3, 10)
-        w.r.t. q (m/rad), all in the base frame, for joint angles q (10,) rad."""
+    @property
+    def foot_half_length(self) -> float:
+        """Distance (m) from the mid-sole site to the toe (and to the heel) site."""
+        model = self._model
+        return float(np.linalg.norm(model.site("right_toe").pos - model.site("right_sole").pos))
+
+    def site_frames(self, q: np.ndarray, site_ids: Sequence[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Positions (k, 3) m, orientations (k, 3, 3) and position Jacobians (k, 3, 10) w.r.t.
+        q (m/rad) of up to 4 sites, all in the base frame, for joint angles q (10,) rad."""
         model, data = self._model, self._data
         data.qpos[self._qpos_adr] = q
         mujoco.mj_kinematics(model, data)  # site_xpos / site_xmat in the base frame
         mujoco.mj_comPos(model, data)  # cdof, needed by mj_jacSite
-        for k, site in enumerate(self._sole_ids):
-            mujoco.mj_jacSite(model, data, self._jacp[k], None, site)  # (3, nv) world = base frame
-        positions = data.site_xpos[self._sole_ids]  # fancy indexing copies: (2, 3)
-        rotations = data.site_xmat[self._sole_ids].reshape(2, 3, 3)
-        jacobians = self._jacp[:, :, self._dof_adr]  # columns of the leg joints only: (2, 3, 10)
+        for k, site in enumerate(site_ids):
+            mujoco.mj_jacSite(model, data, self._jacp[k], None, site)  # (3, nv)
+        positions = data.site_xpos[site_ids]  # fancy indexing copies
+        rotations = data.site_xmat[site_ids].reshape(len(site_ids), 3, 3)
+        jacobians = self._jacp[: len(site_ids)][:, :, self._dof_adr]  # leg joint columns only
         return positions, rotations, jacobians
+
+    def body_frame(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """site_frames of the two sole sites: (2, 3), (2, 3, 3), (2, 3, 10)."""
+        return self.site_frames(q, self._sole_ids)
+
+    def toe_heel_frame(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """site_frames of [right toe, right heel, left toe, left heel]: (4, 3), (4, 3, 3), (4, 3, 10)."""
+        return self.site_frames(q, self._toe_heel_ids)
 
     def feet(
         self, q: np.ndarray, qd: np.ndarray, rotation: np.ndarray, gyro: np.ndarray
     ) -> FeetKinematics:
-        """Sole kinematics in world axes.
+        """Contact-point kinematics in world axes.
 
         q, qd: (10,) rad, rad/s; rotation: (3, 3) world_from_base (IMU orientation);
         gyro: (3,) rad/s, base angular velocity in the base frame (IMU gyro).
         """
-        p_body, r_body, jac = self.body_frame(q)
+        rolling = self.contact_point == "rolling"
+        p_body, r_body, jac = self.toe_heel_frame(q) if rolling else self.body_frame(q)
         # p_rel = R p_b (leg kinematics rotated into the world by the IMU orientation)
         position = p_body @ rotation.T
         # v_rel = R (w_b x p_b + J qd): rigid rotation of the base plus the leg's own motion
         # (Cheetah-Software: dp_f = R (omega x p_rel + dp_rel))
-        v_body = p_body @ skew(gyro).T + jac @ qd  # rows: w x p_k = [w]x p_k
-        velocity = v_body @ rotation.T
-        # heading: yaw of each sole's x axis R r_sole e_x in the world
-        x_axes = r_body[:, :, 0] @ rotation.T
+        velocity = (p_body @ skew(gyro).T + jac @ qd) @ rotation.T  # rows: w x p_k = [w]x p_k
+        # heading: yaw of each foot's x axis R r_foot e_x in the world (one site per foot)
+        x_axes = r_body[::2, :, 0] @ rotation.T if rolling else r_body[:, :, 0] @ rotation.T
         heading = np.arctan2(x_axes[:, 1], x_axes[:, 0])
-        return FeetKinematics(position=position, velocity=velocity, heading=heading, position_body=p_body)
-
-
-def skew(w: np.ndarray) -> np.ndarray:
-    """Cross-product matrix [w]x (3, 3) with [w]x p = w x p (np.cross is slow on tiny arrays)."""
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+        if rolling:  # blend toe (even rows) and heel (odd rows) towards the lower one
+            w = np.array([[toe_weight(position[2 * f, 2], position[2 * f + 1, 2], self.blend_width)]
+                          for f in range(2)])
+            position_body = w * p_body[0::2] + (1.0 - w) * p_body[1::2]
+            position = w * position[0::2] + (1.0 - w) * position[1::2]
+            velocity = w * velocity[0::2] + (1.0 - w) * velocity[1::2]
+        else:
+            position_body = p_body
+        return FeetKinematics(position=position, velocity=velocity, heading=heading, position_body=position_body)

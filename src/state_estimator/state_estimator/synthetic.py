@@ -1,10 +1,10 @@
 """Synthetic walking data for tests and the benchmark (no ROS, no physics).
 
 A PRESCRIBED base motion (analytic position, velocity, acceleration, ZYX Euler angles and
-their rates) with alternating single-support stance feet fixed on the ground (or sliding:
-a slip), swing feet on smooth arcs between footholds, and joint angles from numerical leg
-IK on the same MJCF (damped least squares on the sole positions, null space pulled to
-q_ref). The sensors are then exact: IMU orientation and gyro from the analytic attitude,
+their rates) with alternating single-support stance feet fixed and level on the ground
+(or sliding: a slip), swing feet on smooth arcs between footholds, and joint angles from
+numerical leg IK on the same MJCF (toe and heel positions: foot position, yaw and zero
+pitch). The sensors are then exact: IMU orientation and gyro from the analytic attitude,
 accelerometer = R^T (a - g), joint velocities by second-order finite differences of q.
 """
 
@@ -86,15 +86,15 @@ def base_attitude(spec: WalkSpec, t: float) -> tuple[np.ndarray, np.ndarray]:
     return rz @ ry @ rx, omega
 
 
-def _foothold(spec: WalkSpec, k: int) -> np.ndarray:
-    """Ground point (3,) of the stance foot of step k: under the base at mid-step, half the
-    step width to the side (right for even k), along the base heading at that time."""
+def _foothold(spec: WalkSpec, k: int) -> tuple[np.ndarray, float]:
+    """Ground point (3,) and yaw (rad) of the stance foot of step k: under the base at
+    mid-step, half the step width to the side (right for even k), along the base heading."""
     t_mid = (k + 0.5) * spec.step_duration
     p, _, _ = base_motion(spec, t_mid)
     yaw = spec.yaw_offset + spec.yaw_amplitude * np.sin(np.pi / spec.step_duration * t_mid + 1.0)
     side = -0.5 if k % 2 == 0 else 0.5
     lateral = side * spec.step_width * np.array([-np.sin(yaw), np.cos(yaw)])
-    return np.array([p[0] + lateral[0], p[1] + lateral[1], 0.0])
+    return np.array([p[0] + lateral[0], p[1] + lateral[1], 0.0]), float(yaw)
 
 
 def _slip(spec: WalkSpec, k: int, u: float) -> np.ndarray:
@@ -104,35 +104,50 @@ def _slip(spec: WalkSpec, k: int, u: float) -> np.ndarray:
     return np.asarray(spec.slip_velocity) * u * spec.step_duration
 
 
-def foot_position(spec: WalkSpec, foot: int, t: float) -> np.ndarray:
-    """World position (3,) of foot 0 (right) or 1 (left) at time t."""
+def foot_pose(spec: WalkSpec, foot: int, t: float) -> tuple[np.ndarray, float]:
+    """World sole position (3,) and yaw (rad) of foot 0 (right) or 1 (left) at time t; the
+    foot stays level (zero pitch) throughout, flat on the ground in stance."""
     k = int(np.floor(t / spec.step_duration))
     u = t / spec.step_duration - k
     if k % 2 == foot:  # stance: on the foothold (plus any slip)
-        return _foothold(spec, k) + _slip(spec, k, u)
-    start = _foothold(spec, k - 1) + _slip(spec, k - 1, 1.0)
-    target = _foothold(spec, k + 1)
+        point, yaw = _foothold(spec, k)
+        return point + _slip(spec, k, u), yaw
+    start, yaw0 = _foothold(spec, k - 1)
+    start = start + _slip(spec, k - 1, 1.0)
+    target, yaw1 = _foothold(spec, k + 1)
     s = 3 * u**2 - 2 * u**3  # smooth 0 -> 1 with zero end velocities
     lift = 16.0 * spec.swing_height * u**2 * (1 - u) ** 2  # 0 at both ends, swing_height mid-swing
-    return start + s * (target - start) + np.array([0.0, 0.0, lift])
+    return start + s * (target - start) + np.array([0.0, 0.0, lift]), yaw0 + s * (yaw1 - yaw0)
 
 
-def solve_leg_ik(kin: LegKinematics, targets: np.ndarray, q0: np.ndarray, q_rest: np.ndarray,
+def foot_position(spec: WalkSpec, foot: int, t: float) -> np.ndarray:
+    """World sole position (3,) of foot 0 (right) or 1 (left) at time t."""
+    return foot_pose(spec, foot, t)[0]
+
+
+def toe_heel_targets(sole: np.ndarray, yaw: float, half_length: float) -> np.ndarray:
+    """Toe and heel points (2, 3) of a level foot whose mid-sole is at `sole` with heading yaw."""
+    along = half_length * np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    return np.stack([sole + along, sole - along])
+
+
+def solve_leg_ik(kin: LegKinematics, targets: np.ndarray, q0: np.ndarray,
                  tol: float = 1e-10, max_iter: int = 30) -> np.ndarray:
-    """Joint angles (10,) putting both soles at targets (2, 3) m in the base frame.
-    Newton steps dq = J+ e + (I - J+ J) 0.5 (q_rest - q) per leg (5 joints, 3 constraints)."""
+    """Joint angles (10,) putting [right toe, right heel, left toe, left heel] at targets
+    (4, 3) m in the base frame: position, yaw and pitch of each foot (5 constraints for 5
+    joints; the roll about the toe-heel line is free, as for the line-contact foot).
+    Gauss-Newton per leg: dq = (J^T J + 1e-9 I)^-1 J^T e with J (6, 5)."""
     q = np.array(q0, dtype=float)
     for _ in range(max_iter):
-        pos, _, jac = kin.body_frame(q)
+        pos, _, jac = kin.toe_heel_frame(q)
         err = targets - pos
         if np.max(np.abs(err)) < tol:
             return q
         for leg in range(2):
             cols = slice(5 * leg, 5 * leg + 5)
-            j = jac[leg][:, cols]
-            j_pinv = j.T @ np.linalg.inv(j @ j.T + 1e-12 * np.eye(3))
-            null = np.eye(5) - j_pinv @ j
-            q[cols] += j_pinv @ err[leg] + null @ (0.5 * (q_rest[cols] - q[cols]))
+            j = jac[2 * leg : 2 * leg + 2, :, cols].reshape(6, 5)
+            e = err[2 * leg : 2 * leg + 2].reshape(6)
+            q[cols] += np.linalg.solve(j.T @ j + 1e-9 * np.eye(5), j.T @ e)
     raise RuntimeError(f"leg IK did not converge: residual {np.max(np.abs(err)):.2e} m")
 
 
@@ -143,14 +158,17 @@ def generate_walk(spec: WalkSpec, kin: LegKinematics, q_ref: np.ndarray) -> Synt
     quat, gyro, accel = np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3))
     q, pos, vel, feet = np.empty((n, 10)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 2, 3))
     q_prev = np.array(q_ref, dtype=float)
+    half = kin.foot_half_length
     for i, ti in enumerate(t):
         p, v, a = base_motion(spec, ti)
         rot, omega = base_attitude(spec, ti)
         mujoco.mju_mat2Quat(quat[i], rot.ravel())
         gyro[i] = omega
         accel[i] = rot.T @ (a - GRAVITY)  # accelerometer: specific force in the body frame
-        feet[i] = [foot_position(spec, f, ti) for f in range(2)]
-        q_prev = solve_leg_ik(kin, (feet[i] - p) @ rot, q_prev, q_ref)  # targets R^T (p_f - p_b)
+        poses = [foot_pose(spec, f, ti) for f in range(2)]
+        feet[i] = [pose[0] for pose in poses]
+        targets = np.concatenate([toe_heel_targets(point, yaw, half) for point, yaw in poses])
+        q_prev = solve_leg_ik(kin, (targets - p) @ rot, q_prev)  # targets R^T (p - p_b), base frame
         q[i], pos[i], vel[i] = q_prev, p, v
     qd = np.gradient(q, spec.dt, axis=0, edge_order=2)
     phase = (t / (2.0 * spec.step_duration)) % 1.0
