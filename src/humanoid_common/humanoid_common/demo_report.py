@@ -1,0 +1,176 @@
+"""The walk demo's report: report.md and PNG plots from a Recording (no ROS needed).
+
+Plots (matplotlib, Agg backend: no display):
+  velocity.png  commanded vs measured (ground truth and estimator) base velocity, x and y
+  steps.png     desired step targets (the swing foot's target at the end of each step) vs
+                ground-truth touchdowns, with the base path, top view
+  contacts.png  the planner's contact schedule vs the simulator's contact forces
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from humanoid_common.demo_monitor import Recording
+
+CONTACT_FORCE = 20.0  # N: a foot carrying more than this is on the ground (robot weight ~ 250 N)
+
+
+def _array(rows: list[tuple[float, ...]], width: int) -> np.ndarray:
+    return np.array(rows, dtype=float).reshape(-1, width)
+
+
+def touchdowns(contacts: np.ndarray, feet: np.ndarray) -> list[tuple[int, float, float, float]]:
+    """(foot 0 right / 1 left, t, x, y) where a foot's contact force rises past CONTACT_FORCE."""
+    out = []
+    if len(contacts) < 2 or len(feet) == 0:
+        return out
+    for k in range(2):
+        on = contacts[:, 1 + k] > CONTACT_FORCE
+        for i in np.flatnonzero(on[1:] & ~on[:-1]) + 1:
+            j = min(int(np.searchsorted(feet[:, 0], contacts[i, 0])), len(feet) - 1)
+            out.append((k, float(contacts[i, 0]), float(feet[j, 1 + 2 * k]), float(feet[j, 2 + 2 * k])))
+    return out
+
+
+def step_targets(gait: np.ndarray, steps: np.ndarray) -> list[tuple[int, float, float, float]]:
+    """(swing foot, t, x, y): the swing foot's desired step in the last sample of each step."""
+    out = []
+    if len(gait) < 2 or len(steps) == 0:
+        return out
+    ends = np.flatnonzero(np.diff(gait[:, 4]) != 0)  # last sample before the step index changes
+    for i in ends:
+        foot = int(gait[i, 3])
+        j = min(int(np.searchsorted(steps[:, 0], gait[i, 0], side="right")) - 1, len(steps) - 1)
+        if j >= 0:
+            out.append((foot, float(gait[i, 0]), float(steps[j, 1 + 2 * foot]), float(steps[j, 2 + 2 * foot])))
+    return out
+
+
+def metrics(rec: Recording, t0: float) -> dict[str, float]:
+    """Distances, speeds and estimator errors after t0 (sim s)."""
+    gt, est, cmd = _array(rec.ground_truth, 8), _array(rec.estimate, 6), _array(rec.command, 3)
+    out: dict[str, float] = {}
+    gt = gt[gt[:, 0] >= t0]
+    if len(gt) > 1:
+        out["sim_time_driven"] = float(gt[-1, 0] - gt[0, 0])
+        out["distance_walked"] = float(np.linalg.norm(gt[-1, 1:3] - gt[0, 1:3]))
+    if len(cmd) > 1:
+        dt = np.diff(cmd[:, 0])
+        out["distance_commanded"] = float(np.linalg.norm((cmd[:-1, 1:3] * dt[:, None]).sum(axis=0)))
+    if len(gt) and len(est):
+        # pair estimator and ground truth samples by stamp (both are sim time)
+        index = {round(t, 4): i for i, t in enumerate(gt[:, 0])}
+        pairs = [(i, index[round(t, 4)]) for i, t in enumerate(est[:, 0]) if round(t, 4) in index]
+        if pairs:
+            e, g = est[[p[0] for p in pairs]], gt[[p[1] for p in pairs]]
+            out["estimator_height_rms"] = float(np.sqrt(np.mean((e[:, 3] - g[:, 3]) ** 2)))
+            out["estimator_velocity_rms"] = float(np.sqrt(np.mean(np.sum((e[:, 4:6] - g[:, 4:6]) ** 2, axis=1))))
+    return out
+
+
+def _plots(out: Path, rec: Recording, t0: float) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    gt, est, cmd = _array(rec.ground_truth, 8), _array(rec.estimate, 6), _array(rec.command, 3)
+    gait, steps = _array(rec.gait, 7), _array(rec.steps, 5)
+    contacts, feet = _array(rec.contacts, 3), _array(rec.feet, 5)
+    files = []
+
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    for k, axis in enumerate("xy"):
+        ax = axes[k]
+        ax.plot(cmd[:, 0] - t0, cmd[:, 1 + k], "k--", label="commanded")
+        ax.plot(gt[:, 0] - t0, gt[:, 4 + k], label="ground truth")
+        ax.plot(est[:, 0] - t0, est[:, 4 + k], alpha=0.7, label="estimator")
+        ax.set_ylabel(f"v{axis} (m/s)")
+        ax.grid(True)
+    axes[0].legend(loc="upper left")
+    axes[1].set_xlabel("sim time since the script started (s)")
+    files.append(_save(fig, out / "velocity.png"))
+
+    fig, ax = plt.subplots(figsize=(7, 7))
+    ax.plot(gt[:, 1], gt[:, 2], "k-", lw=1, label="base (ground truth)")
+    for foot, marker, name in ((0, "o", "right"), (1, "s", "left")):
+        desired = [(x, y) for f, _, x, y in step_targets(gait, steps) if f == foot]
+        actual = [(x, y) for f, _, x, y in touchdowns(contacts, feet) if f == foot]
+        if desired:
+            ax.plot(*np.array(desired).T, marker, mfc="none", label=f"desired {name}")
+        if actual:
+            ax.plot(*np.array(actual).T, marker, ms=4, label=f"touchdown {name}")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(True)
+    ax.legend()
+    files.append(_save(fig, out / "steps.png"))
+
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
+    for k, name in enumerate(("right", "left")):
+        ax = axes[k]
+        if len(gait):
+            ax.step(gait[:, 0] - t0, gait[:, 5 + k], where="post", label="scheduled stance")
+        if len(contacts):
+            ax.plot(contacts[:, 0] - t0, (contacts[:, 1 + k] > CONTACT_FORCE).astype(float) * 0.9, ".", ms=2,
+                    label=f"contact > {CONTACT_FORCE:.0f} N (ground truth)")
+        ax.set_ylabel(name)
+        ax.set_ylim(-0.1, 1.1)
+    axes[0].legend(loc="upper right")
+    axes[1].set_xlabel("sim time since the script started (s)")
+    files.append(_save(fig, out / "contacts.png"))
+    return files
+
+
+def _save(fig: object, path: Path) -> str:
+    fig.tight_layout()  # type: ignore[attr-defined]
+    fig.savefig(path, dpi=90)  # type: ignore[attr-defined]
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)  # type: ignore[arg-type]
+    return path.name
+
+
+def render_video(out: Path) -> str | None:
+    """video.gif from the simulator's recording (qpos.npz), or None if that fails."""
+    qpos, video = out / "qpos.npz", out / "video.gif"
+    if not qpos.is_file():
+        return None
+    cmd = [sys.executable, "-m", "mujoco_sim_bridge.render", "--qpos", str(qpos), "--out", str(video)]
+    result = subprocess.run(cmd,
+                            capture_output=True, text=True, timeout=600)
+    return video.name if result.returncode == 0 and video.exists() else None
+
+
+def write_report(out: Path, rec: Recording, summary: str, code: int, t0: float, segments: list[str],
+                 video: str | None = None) -> Path:
+    """report.md (and the plots) in out; returns the report's path."""
+    t0 = t0 if np.isfinite(t0) else (rec.ground_truth[0][0] if rec.ground_truth else 0.0)
+    figures = _plots(out, rec, t0) if rec.ground_truth else []
+    m = metrics(rec, t0)
+    lines = [
+        "# Walk demo report", "",
+        f"**Result: {'OK' if code == 0 else 'FAILED'}** (exit status {code}): {summary}", "",
+        f"Script: {', '.join(segments)}.", "",
+        "| quantity | value |", "|---|---|",
+        *(f"| {k.replace('_', ' ')} | {v:.3f} |" for k, v in m.items()),
+        f"| joint_targets received | {rec.targets} |", "",
+        "Distances in m (straight line start to end of the driven part), times in s of simulated",
+        "time, estimator errors against ground truth (height in m, velocity in m/s).", "",
+    ]
+    lines += [f"![{name}]({name})" for name in figures]
+    if video:
+        lines += ["", f"Video: [{video}]({video})"]
+    lines += ["", "## Safety and state events (diagnostics)", ""]
+    lines += [f"- t={t - t0:+.2f} s `{node}`: {message}" for t, node, message in rec.events[-40:]]
+    if (out / "bag").exists():
+        lines += ["", "The rosbag (MCAP) of every topic is in `bag/`; see docs/rosbags.md to replay it."]
+    path = out / "report.md"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
