@@ -36,8 +36,8 @@ class EnvConfig:
     max_command: float = 2.0  # commands in U[-2, 2]^2 m/s (Table I)
     command_sampling: str = "box"  # "box": U[-m, m]^2 as the paper; "polar": uniform speed and direction
     zero_command_fraction: float = 0.1
-    action_scale: float = 0.25  # q_des = q_ref + action_scale * a
-    action_clip: float = 4.0
+    action_scale: float = 1.0  # q_des = q_ref + action_scale * a (the paper: q_ref + a)
+    action_clip: float = 1.5  # |a| bound, rad of residual
     contact_force_threshold: float = 1.0  # N, a touch sensor above this = contact
     # terminations (Table III)
     max_base_speed: float = 10.0

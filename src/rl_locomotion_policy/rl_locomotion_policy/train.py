@@ -61,6 +61,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--save-interval", type=int, default=25)
     p.add_argument("--epochs", type=int, default=5)
     p.add_argument("--mini-batches", type=int, default=4)
+    p.add_argument("--init-std", type=float, default=1.0, help="initial action noise std (paper: 1.0)")
     p.add_argument("--threads", type=int, default=2, help="MuJoCo rollout threads")
     return p.parse_args(argv)
 
@@ -74,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     env_cfg = replace(EnvConfig(), num_envs=args.num_envs, seed=args.seed, physics_dt=args.physics_dt,
                       nthread=args.threads)
     env = StepTrackingEnv(env_cfg)
-    cfg = ppo_runner_config(args.run_dir.name, args.save_interval, args.epochs, args.mini_batches)
+    cfg = ppo_runner_config(args.run_dir.name, args.save_interval, args.epochs, args.mini_batches, args.init_std)
     args.run_dir.mkdir(parents=True, exist_ok=True)
     record = {
         "command": " ".join(sys.argv), "commit": git_commit(), "machine": f"{platform.node()} {platform.processor()}",

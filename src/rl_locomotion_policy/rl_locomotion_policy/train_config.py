@@ -5,14 +5,17 @@ from __future__ import annotations
 from typing import Any
 
 
-def ppo_runner_config(run_name: str, save_interval: int = 25, epochs: int = 5, mini_batches: int = 4) -> dict[str, Any]:
+def ppo_runner_config(
+    run_name: str, save_interval: int = 25, epochs: int = 5, mini_batches: int = 4, init_std: float = 1.0
+) -> dict[str, Any]:
     """The OnPolicyRunner configuration.
 
     Paper Table II: horizon 24, Adam lr 1e-5 with the adaptive KL schedule (target 0.01),
     5 epochs x 4 mini-batches, gamma 0.99, lambda 0.95, clip 0.2, max grad norm 1,
     entropy 0.01, actor/critic 3 x 256 ELU, initial noise std 1.0, input normalisation.
     CPU adaptation: 1024 environments instead of 4096 (env.num_envs), nothing else changed
-    by default; epochs and mini-batches are arguments so a slower machine can trade them.
+    by default; epochs, mini-batches and the initial noise std are arguments (see
+    docs/training.md for the values of the shipped run and why).
     """
     model = {
         "class_name": "MLPModel",
@@ -42,6 +45,6 @@ def ppo_runner_config(run_name: str, save_interval: int = 25, epochs: int = 5, m
             "schedule": "adaptive",
             "desired_kl": 0.01,
         },
-        "actor": {**model, "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": 1.0}},
+        "actor": {**model, "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": init_std}},
         "critic": dict(model),
     }
