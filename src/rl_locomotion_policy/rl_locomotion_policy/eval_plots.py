@@ -45,9 +45,10 @@ def velocity_figure(traces: dict[str, Trace], th: Thresholds, path: Path) -> Non
         cmd = np.asarray(tr.scenario.command)
         speed = float(np.linalg.norm(cmd))
         direction = cmd / speed if speed > 0 else np.array([1.0, 0.0])
-        t = np.arange(tr.base_vel.shape[1]) * tr.dt_policy
-        along = tr.base_vel[0] @ direction
-        win = max(1, round(th.window_s / tr.dt_policy))
+        alive_n = tr.base_vel.shape[1] if not np.isfinite(tr.fall_s[0]) else round(tr.fall_s[0] / tr.dt_policy)
+        t = np.arange(alive_n) * tr.dt_policy
+        along = tr.base_vel[0, :alive_n] @ direction
+        win = max(1, min(round(th.window_s / tr.dt_policy), len(along)))
         smooth = np.convolve(along, np.ones(win) / win, mode="same")
         (line,) = ax_t.plot(t, smooth, lw=1.2, label=f"{name} (1 s avg)")
         ax_t.axhline(speed, color=line.get_color(), ls="--", lw=0.8)
@@ -59,7 +60,8 @@ def velocity_figure(traces: dict[str, Trace], th: Thresholds, path: Path) -> Non
             means.append(float(v.mean()))
             stds.append(float(v.std()))
             ax_c.annotate(name, (speed, float(v.mean())), fontsize=6, xytext=(3, 3), textcoords="offset points")
-    ax_t.set(xlabel="time (s)", ylabel="base velocity along command (m/s)", title="episode 0 (dashed: command)")
+    ax_t.set(xlabel="time (s)", ylabel="base velocity along command (m/s)",
+             title="episode 0 until its end or fall (dashed: command)")
     ax_t.legend(fontsize=6)
     if commands:
         ax_c.errorbar(commands, means, yerr=stds, fmt="o", capsize=3, label="measured (surviving episodes)")
@@ -78,8 +80,9 @@ def velocity_figure(traces: dict[str, Trace], th: Thresholds, path: Path) -> Non
 
 def contact_figure(tr: Trace, th: Thresholds, path: Path, span_s: float = 3.0) -> None:
     """Fig. 5 style: desired (gait clock) vs measured contact of each foot, episode 0."""
-    t0 = min(th.settle_s, max(0.0, tr.duration_s - span_s))
-    t1 = min(tr.duration_s, t0 + span_s)
+    end = float(min(tr.fall_s[0], tr.duration_s))  # nothing after a fall
+    t0 = min(th.settle_s, max(0.0, end - span_s))
+    t1 = min(end, t0 + span_s)
     i0, i1 = round(t0 / tr.dt_physics), round(t1 / tr.dt_physics)
     t = np.arange(i0, i1) * tr.dt_physics
     fig, ax = plt.subplots(figsize=(10, 2.8))

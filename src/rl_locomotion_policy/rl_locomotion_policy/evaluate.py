@@ -154,7 +154,7 @@ def run_scenario(policy: LoadedPolicy, scenario: Scenario, episodes: int, durati
             feet[:, rows, 0] = env.substep_sensor("right_sole_pos")[:, :, :2]
             feet[:, rows, 1] = env.substep_sensor("left_sole_pos")[:, :, :2]
             newly = done.numpy().astype(bool) & ~np.isfinite(fall)
-            fall[newly] = (k + 1) * cfg.policy_dt
+            fall[newly] = round((k + 1) * cfg.policy_dt, 6)
             if turn_step is not None and k + 1 == turn_step:
                 env.set_commands(np.tile(np.asarray(scenario.turn_command, float), (e, 1)))
             record(k + 1)
