@@ -109,10 +109,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 
 # --- processes ------------------------------------------------------------------------------
-def start(cmd: list[str], log: Path) -> subprocess.Popen:
-    """A child in its own session (SIGINT reaches it alone), output into log."""
+def start(cmd: list[str], log: Path, domain_id: int) -> subprocess.Popen:
+    """A child in its own session (SIGINT reaches it alone) in the domain, on loopback, output into log."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               PYTHONUNBUFFERED="1")
     handle = open(log, "w", encoding="utf-8")  # the child owns it
-    return subprocess.Popen(cmd, stdout=handle, stderr=subprocess.STDOUT, start_new_session=True)
+    return subprocess.Popen(cmd, stdout=handle, stderr=subprocess.STDOUT, start_new_session=True, env=env)
 
 
 def stop(proc: subprocess.Popen | None, timeout: float = 15.0) -> None:
@@ -207,11 +209,11 @@ def last_policy_event(mon: DemoMonitor) -> str:
 def run(args: argparse.Namespace, domain_id: int) -> tuple[Outcome, DemoMonitor | None]:
     """Bring up, drive, tear down; the outcome and the monitor with its recording."""
     args.out.mkdir(parents=True, exist_ok=True)
-    launcher = start(launch_command(args), args.out / "launch.log")
+    launcher = start(launch_command(args), args.out / "launch.log", domain_id)
     recorder = None
     if not args.no_bag:
         recorder = start([sys.executable, "-m", "humanoid_common.bag_record", "-o", str(args.out / "bag"),
-                          "--ros-args", "-p", "use_sim_time:=true"], args.out / "bag_record.log")
+                          "--ros-args", "-p", "use_sim_time:=true"], args.out / "bag_record.log", domain_id)
     mon = DemoMonitor(domain_id)
     try:
         problem = wait_for_graph(mon, lambda: launcher.poll() is None)
@@ -239,7 +241,6 @@ def main(argv: list[str] | None = None) -> int:
 
     args = parse_args(argv)
     domain_id = int(os.environ.get("ROS_DOMAIN_ID", "7"))
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # children inherit it
     print(f"[walk_demo] output {args.out}, ROS_DOMAIN_ID {domain_id}", flush=True)
     outcome, mon = run(args, domain_id)
     print(f"[walk_demo] {outcome.summary}", flush=True)

@@ -1,0 +1,162 @@
+"""The closed loop through separate processes (graph_demo.yaml, lockstep) and the walk demo.
+
+One scenario (module fixture) with an untrained smoke-exported policy: the graph comes up,
+data flows, the policy stands, the first target releases the harness, then the policy
+process is killed and the simulator must go to damping within 100 ms of simulated time.
+An untrained policy falls within about a second, so the kill comes 0.15 s after release.
+The 10 s walk (issue 7 item 7) needs the committed trained policy and is skipped without it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from humanoid_common.demo_monitor import DemoMonitor, Recording, fall_reason, projected_gravity_xy
+from humanoid_common.graph import load_graph
+from humanoid_common.paths import config_dir
+from humanoid_common.testing import NodeProcess, next_domain_id
+from humanoid_common.walk_demo import DEMO_SEGMENTS, Segment, command_at, parse_segments, wait_for_graph
+
+COMMITTED_POLICY = Path(__file__).resolve().parents[2] / "src/rl_locomotion_policy/policies/walk/policy.pt"
+# WALK_TEST_POLICY=/path/policy.pt runs the walk test on an exported checkpoint instead
+WALK_POLICY = Path(os.environ.get("WALK_TEST_POLICY", str(COMMITTED_POLICY)))
+KILL_AFTER_RELEASE = 0.15  # s of sim time: before an untrained policy tips over
+
+
+# --- pure parts ---------------------------------------------------------------------------
+def test_demo_graph_has_the_default_graphs_nodes_and_lockstep_parameters() -> None:
+    for bridge in ("sim", "can"):
+        default, demo = load_graph(bridge=bridge), load_graph(config_dir() / "graph_demo.yaml", bridge=bridge)
+        assert [(n.name, n.package, n.executable, n.remaps) for n in default.nodes] == \
+            [(n.name, n.package, n.executable, n.remaps) for n in demo.nodes]
+        assert default.use_sim_time == demo.use_sim_time == (bridge == "sim")
+    nodes = {n.name: n for n in load_graph(config_dir() / "graph_demo.yaml").nodes}
+    assert nodes["sim_bridge"].parameters == {"timing_mode": "lockstep"}
+    assert nodes["footstep_planner"].parameters == {"trigger": "odom"}
+    assert nodes["policy"].parameters == {"autostart": "none", "trigger": "gait_phase"}
+    # the clock source must not wait for its own /clock
+    assert "use_sim_time:=true" not in nodes["sim_bridge"].ros_args(use_sim_time=True)
+    assert "use_sim_time:=true" in nodes["policy"].ros_args(use_sim_time=True)
+
+
+def test_command_script_turns_the_direction_and_ends_at_zero() -> None:
+    assert command_at(DEMO_SEGMENTS, 1.0) == (0.0, 0.0)
+    assert command_at(DEMO_SEGMENTS, 3.0) == pytest.approx((0.5, 0.0))
+    vx, vy = command_at(DEMO_SEGMENTS, 12.0)  # halfway through the turn: 45 degrees
+    assert math.atan2(vy, vx) == pytest.approx(math.pi / 4) and math.hypot(vx, vy) == pytest.approx(1.0)
+    assert command_at(DEMO_SEGMENTS, 100.0) == (0.0, 0.0)
+    assert parse_segments("2:0,10:0.5") == (Segment("segment 0", 2.0, 0.0), Segment("segment 1", 10.0, 0.5))
+
+
+def test_fall_check_uses_height_and_tilt() -> None:
+    upright = projected_gravity_xy(1.0, 0.0, 0.0, 0.0)
+    assert upright == pytest.approx((0.0, 0.0))
+    assert fall_reason((0.0, 0, 0, 0.6, 0, 0, *upright)) is None
+    assert "height" in fall_reason((0.0, 0, 0, 0.2, 0, 0, *upright))
+    half = math.sqrt(0.5)  # 90 degrees about x: gravity along the body y axis
+    assert "tilt" in fall_reason((0.0, 0, 0, 0.6, 0, 0, *projected_gravity_xy(half, half, 0.0, 0.0)))
+
+
+# --- the closed loop ----------------------------------------------------------------------
+@dataclass
+class LoopRun:
+    rec: Recording
+    release_time: float  # sim s, from the simulator's diagnostics
+    at_kill: Recording  # copy of the counters when the policy was killed
+    logs: str
+
+
+@pytest.fixture(scope="module")
+def smoke_policy(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """An untrained policy exported by a one-iteration training run (only committed files)."""
+    from rl_locomotion_policy.train import main
+
+    run = tmp_path_factory.mktemp("smoke_run")
+    assert main(["--iterations", "1", "--num-envs", "8", "--run-dir", str(run), "--threads", "1",
+                 "--save-interval", "1"]) == 0
+    return run / "exported" / "policy.pt"
+
+
+def _start_graph(policy: Path, domain: int, log_dir: Path) -> dict[str, NodeProcess]:
+    graph = load_graph(config_dir() / "graph_demo.yaml", overrides={"policy": {"policy_path": str(policy)}})
+    return {n.name: NodeProcess(n.package, n.executable, domain, log_dir, args=n.ros_args(graph.namespace,
+                                                                                          graph.use_sim_time))
+            for n in graph.nodes}
+
+
+@pytest.fixture(scope="module")
+def loop_run(smoke_policy: Path, tmp_path_factory: pytest.TempPathFactory) -> LoopRun:
+    domain = next_domain_id()
+    procs = _start_graph(smoke_policy, domain, tmp_path_factory.mktemp("loop_logs"))
+    mon = DemoMonitor(domain)
+    try:
+        problem = wait_for_graph(mon, lambda: all(p.alive() for p in procs.values()))
+        assert problem is None, problem
+        assert mon.request("stand") == (True, "idle -> standing")
+        assert mon.spin_until(lambda: any(s == "running" for _, s, _ in mon.rec.sim_states), 30.0), \
+            "the first joint_targets did not release the harness"
+        release = next(t for t, s, _ in mon.rec.sim_states if s == "running")
+        assert mon.spin_until(lambda: (mon.sim_time or 0.0) >= release + KILL_AFTER_RELEASE, 30.0), \
+            f"sim time stuck at {mon.sim_time} after the release at {release}"
+        at_kill = Recording(targets=mon.rec.targets, ground_truth=list(mon.rec.ground_truth),
+                            estimate=list(mon.rec.estimate), sim_states=list(mon.rec.sim_states))
+        procs["policy"].kill()  # SIGKILL, as a crash
+        mon.spin_until(lambda: mon.rec.sim_states[-1][1] in ("damping", "fallen"), 30.0)
+        mon.spin_for(0.2)
+        return LoopRun(mon.rec, release, at_kill, "\n".join(p.log()[-3000:] for p in procs.values()))
+    finally:
+        mon.close()
+        for proc in procs.values():
+            proc.stop()
+
+
+@pytest.mark.slow
+def test_closed_loop_data_flows_in_lockstep(loop_run: LoopRun) -> None:
+    rec = loop_run.at_kill
+    gt, est = np.array(rec.ground_truth), np.array(rec.estimate)
+    assert gt[-1, 0] - gt[0, 0] > 0.3, "sim time did not advance"
+    assert np.all(np.diff(gt[:, 0]) > 0.0), "ground truth stamps must increase"
+    # lockstep: after the release every target advances one 10 ms period, so the targets
+    # received cover the sim time since the release (a few in flight at either end)
+    periods = round((gt[-1, 0] - loop_run.release_time) / 0.01)
+    assert rec.targets >= periods - 2, (rec.targets, periods, loop_run.logs)
+    # the estimator's height tracks the simulator's while the robot stands (paired by stamp)
+    truth = {round(row[0], 3): row[3] for row in gt}
+    errors = [abs(row[3] - truth[round(row[0], 3)]) for row in est if round(row[0], 3) in truth]
+    assert len(errors) > 20
+    assert max(errors) < 0.03, f"odom z differs from ground truth by up to {max(errors):.3f} m"
+
+
+@pytest.mark.slow
+def test_killing_the_policy_puts_the_simulator_into_damping_within_100_ms(loop_run: LoopRun) -> None:
+    states = [(t, s, r) for t, s, r in loop_run.rec.sim_states if t > loop_run.release_time]
+    assert states, f"no simulator state change after the kill\n{loop_run.logs}"
+    t_damp, state, reason = states[0]
+    assert state == "damping", f"expected damping after the kill, got {state}: {reason}"
+    # the last target the sim took was stamped with the sim time it answered
+    waited = t_damp - loop_run.rec.last_target_stamp
+    assert 0.09 <= waited <= 0.1 + 0.011, f"damping {1e3 * waited:.0f} ms of sim time after the last target"
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not WALK_POLICY.is_file(),
+                    reason="no trained walking policy committed yet (src/rl_locomotion_policy/policies/walk/policy.pt)")
+def test_ten_second_walk_with_the_committed_policy(tmp_path: Path) -> None:
+    """Issue 7 item 7: 10 s of sim time at 0.5 m/s, no fall, distance within 20 % of commanded."""
+    from humanoid_common import walk_demo
+
+    args = walk_demo.parse_args(["--out", str(tmp_path / "walk"), "--no-bag", "--segments", "1:0,10:0.5",
+                                 "--set", f"policy.policy_path={WALK_POLICY}"])
+    outcome, mon = walk_demo.run(args, next_domain_id())
+    assert outcome.code == walk_demo.EXIT_OK, outcome.summary
+    assert mon is not None
+    from humanoid_common.demo_report import metrics
+
+    m = metrics(mon.rec, outcome.sim_time_start)
+    assert m["distance_walked"] == pytest.approx(m["distance_commanded"], rel=0.2), m
