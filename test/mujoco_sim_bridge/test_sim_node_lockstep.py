@@ -28,7 +28,8 @@ def test_lockstep_node_advances_one_period_per_target_and_damps_when_targets_sto
     node = start_node(
         "mujoco_sim_bridge", "sim_bridge",
         ros_args=["--params-file", str(config_file("mujoco_sim_bridge.yaml")),
-                  "-p", "timing_mode:=lockstep", "-p", "lockstep_timeout:=1.0"],
+                  "-p", "timing_mode:=lockstep", "-p", "lockstep_timeout:=1.0",
+                  "-p", "use_sim_time:=true"],  # as the graph launches it
     )
     joints: list[JointState] = []
     clocks: list[Clock] = []

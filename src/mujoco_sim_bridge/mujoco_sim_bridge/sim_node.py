@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
@@ -84,16 +85,20 @@ class SimBridgeNode(Node):
 
     # --- timing -----------------------------------------------------------------------
     def _start_timing(self) -> None:
+        # The bridge makes sim time, so its timers run on the wall clock: with use_sim_time
+        # (as the graph launches every node) a sim-time timer would wait for the /clock it
+        # is supposed to produce.
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         mode = self.cfg.timing_mode
         self._wall0, self._sim0 = time.monotonic(), self.sim.time
         self._rtf_wall, self._rtf_sim = self._wall0, self.sim.time
         self._steps_per_publish = max(1, round(1.0 / (self.cfg.sensor_rate * self.robot.physics_dt)))
         if mode == "realtime":
-            self.create_timer(1.0 / self.cfg.sensor_rate, self._realtime_tick)
-            self.create_timer(1.0 / contract.DIAGNOSTICS_RATE, self._report_rate)
+            self.create_timer(1.0 / self.cfg.sensor_rate, self._realtime_tick, clock=self._wall)
+            self.create_timer(1.0 / contract.DIAGNOSTICS_RATE, self._report_rate, clock=self._wall)
         elif mode == "lockstep":
             self._last_target_wall = time.monotonic()
-            self.create_timer(self.robot.policy_dt, self._lockstep_watch)
+            self.create_timer(self.robot.policy_dt, self._lockstep_watch, clock=self._wall)
         self.get_logger().info(f"timing mode {mode}, terrain {self.cfg.sim.terrain.kind}, robot held in the harness")
 
     def _realtime_tick(self) -> None:
@@ -216,7 +221,7 @@ class SimBridgeNode(Node):
         import mujoco.viewer
 
         self._viewer = mujoco.viewer.launch_passive(self.sim.model, self.sim.data)
-        self.create_timer(1.0 / 30.0, self._viewer.sync)
+        self.create_timer(1.0 / 30.0, self._viewer.sync, clock=self._wall)
 
     def close(self) -> None:
         if self._viewer is not None:
