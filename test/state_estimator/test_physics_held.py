@@ -22,7 +22,7 @@ from state_estimator.estimator import BaseStateEstimator
 from state_estimator.kinematics import LegKinematics
 
 ROBOT = load_robot_config()
-DURATION = 2.0  # s
+DURATION = 1.5  # s
 SETTLE = 0.3  # s
 
 

@@ -152,12 +152,11 @@ class LegKinematics:
         # heading: yaw of each foot's x axis R r_foot e_x in the world (one site per foot)
         x_axes = r_body[::2, :, 0] @ rotation.T if rolling else r_body[:, :, 0] @ rotation.T
         heading = np.arctan2(x_axes[:, 1], x_axes[:, 0])
-        if rolling:  # blend toe (even rows) and heel (odd rows) towards the lower one
-            w = np.array([[toe_weight(position[2 * f, 2], position[2 * f + 1, 2], self.blend_width)]
-                          for f in range(2)])
-            position_body = w * p_body[0::2] + (1.0 - w) * p_body[1::2]
-            position = w * position[0::2] + (1.0 - w) * position[1::2]
-            velocity = w * velocity[0::2] + (1.0 - w) * velocity[1::2]
-        else:
-            position_body = p_body
+        if not rolling:
+            return FeetKinematics(position=position, velocity=velocity, heading=heading, position_body=p_body)
+        # blend toe (even rows) and heel (odd rows) towards the lower one, all three at once
+        w_toe = [toe_weight(position[2 * f, 2], position[2 * f + 1, 2], self.blend_width) for f in range(2)]
+        weights = np.array([[[w_toe[0]], [1.0 - w_toe[0]]], [[w_toe[1]], [1.0 - w_toe[1]]]])  # (2 feet, 2 points, 1)
+        blended = (np.stack([p_body, position, velocity]).reshape(3, 2, 2, 3) * weights).sum(axis=2)  # (3, 2, 3)
+        position_body, position, velocity = blended
         return FeetKinematics(position=position, velocity=velocity, heading=heading, position_body=position_body)
