@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -79,8 +80,10 @@ class SimBridgeNode(Node):
 
     # --- parameters -------------------------------------------------------------------
     def _declare_parameters(self) -> dict[str, Any]:
+        # dynamic typing: `-p sensor_rate:=1000` (an int) is fine; node_config_from_params
+        # converts and validates every value and names the bad one
         for name, default in PARAMETER_DEFAULTS.items():
-            self.declare_parameter(name, default)
+            self.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True))
         return {name: self.get_parameter(name).value for name in PARAMETER_DEFAULTS}
 
     # --- timing -----------------------------------------------------------------------
