@@ -73,15 +73,21 @@ def metrics(rec: Recording, t0: float) -> dict[str, float]:
     return out
 
 
+def _since(rows: list[tuple[float, ...]], width: int, t0: float) -> np.ndarray:
+    """Rows from t0 on (the harness phase before the script is left out of the plots)."""
+    a = _array(rows, width)
+    return a[a[:, 0] >= t0]
+
+
 def _plots(out: Path, rec: Recording, t0: float) -> list[str]:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    gt, est, cmd = _array(rec.ground_truth, 8), _array(rec.estimate, 6), _array(rec.command, 3)
-    gait, steps = _array(rec.gait, 7), _array(rec.steps, 5)
-    contacts, feet = _array(rec.contacts, 3), _array(rec.feet, 5)
+    gt, est, cmd = _since(rec.ground_truth, 8, t0), _since(rec.estimate, 6, t0), _since(rec.command, 3, t0)
+    gait, steps = _since(rec.gait, 7, t0), _since(rec.steps, 5, t0)
+    contacts, feet = _since(rec.contacts, 3, t0), _since(rec.feet, 5, t0)
     files = []
 
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)

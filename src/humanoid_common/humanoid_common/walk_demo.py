@@ -29,6 +29,7 @@ from datetime import datetime
 from pathlib import Path
 
 from humanoid_common.demo_monitor import DemoMonitor, fall_reason
+from humanoid_common.graph import load_graph
 from humanoid_common.paths import config_dir
 
 EXIT_OK, EXIT_FELL, EXIT_GRAPH, EXIT_NO_POLICY = 0, 1, 2, 3
@@ -148,20 +149,22 @@ def policy_problem(launch_log: Path) -> str | None:
 
 
 # --- the run --------------------------------------------------------------------------------
-def wait_for_graph(mon: DemoMonitor, alive: Callable[[], bool]) -> str | None:
+def wait_for_graph(mon: DemoMonitor, alive: Callable[[], bool], estimator: bool = True) -> str | None:
     """Wait for matching and flowing data (never a fixed sleep); None or what is missing.
 
-    alive() is False once the graph's processes died (then waiting is pointless).
+    alive() is False once the graph's processes died (then waiting is pointless);
+    estimator False: the graph runs on ground truth and nobody publishes odom.
     """
     node = mon.node
+    flowing = FLOWING if estimator else tuple(t for t in FLOWING if t != "odom")
     # matched: the nodes' publishers and the policy's cmd_vel subscription exist
-    publishers = ("clock", "odom", "gait_phase", "ground_truth/odom")
+    publishers = ("clock", "gait_phase", "ground_truth/odom", *(("odom",) if estimator else ()))
     if not mon.spin_until(lambda: alive() and all(node.count_publishers(t) for t in publishers)
                           and node.count_subscribers("cmd_vel") > 0, STARTUP_TIMEOUT):
         return "graph exited" if not alive() else "publishers/subscribers not matched"
     # flowing: every topic the policy needs (estimator -> planner) is arriving
-    if not mon.spin_until(lambda: alive() and all(mon.counts.get(t, 0) > 2 for t in FLOWING), STARTUP_TIMEOUT):
-        missing = [t for t in FLOWING if mon.counts.get(t, 0) <= 2]
+    if not mon.spin_until(lambda: alive() and all(mon.counts.get(t, 0) > 2 for t in flowing), STARTUP_TIMEOUT):
+        missing = [t for t in flowing if mon.counts.get(t, 0) <= 2]
         return "graph exited" if not alive() else f"no data on {missing} (is the simulator stepping?)"
     return None
 
@@ -216,7 +219,9 @@ def run(args: argparse.Namespace, domain_id: int) -> tuple[Outcome, DemoMonitor 
                           "--ros-args", "-p", "use_sim_time:=true"], args.out / "bag_record.log", domain_id)
     mon = DemoMonitor(domain_id)
     try:
-        problem = wait_for_graph(mon, lambda: launcher.poll() is None)
+        graph = load_graph(args.graph, state_source=args.state_source)
+        estimator = any(n.name == "state_estimator" for n in graph.nodes)
+        problem = wait_for_graph(mon, lambda: launcher.poll() is None, estimator)
         if problem:
             return Outcome(EXIT_GRAPH, f"the graph did not come up: {problem} (see {args.out / 'launch.log'})"), mon
         ok, message = mon.request("stand")
