@@ -90,8 +90,14 @@ def test_every_node_executable_starts_from_the_install(fresh_install: Path, doma
             )
             assert proc.poll() is None, (tmp_path / f"{exe}.log").read_text()
     finally:
-        for _, proc, log in procs:
+        for _, proc, _ in procs:
             proc.terminate()
-            proc.wait(timeout=10)
+        for _, proc, log in procs:
+            # this test is about starting; a node slow to stop on a loaded machine is killed
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
             log.close()
         probe.close()
