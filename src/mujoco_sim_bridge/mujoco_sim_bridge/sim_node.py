@@ -224,7 +224,12 @@ class SimBridgeNode(Node):
         import mujoco.viewer
 
         self._viewer = mujoco.viewer.launch_passive(self.sim.model, self.sim.data)
-        self.create_timer(1.0 / 30.0, self._viewer.sync, clock=self._wall)
+        self.create_timer(1.0 / 30.0, self._sync_viewer, clock=self._wall)
+
+    def _sync_viewer(self) -> None:
+        # the window may have been closed by the user; the simulation carries on headless
+        if self._viewer is not None and self._viewer.is_running():
+            self._viewer.sync()
 
     def close(self) -> None:
         if self._viewer is not None:
