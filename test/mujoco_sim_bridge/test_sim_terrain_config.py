@@ -101,3 +101,11 @@ def test_parameter_file_repeats_the_declared_defaults() -> None:
 def test_bad_parameters_are_rejected_by_name(override: dict[str, object], match: str) -> None:
     with pytest.raises(ValueError, match=match):
         node_config_from_params(override)
+
+
+def test_height_outside_the_grid_is_the_lowered_floor() -> None:
+    t = generate_terrain(TerrainConfig(kind="gaps", gap_depth=0.4))
+    model = build_model(ROBOT, t)
+    assert t.height_at(20.0, 0.0) == -0.4
+    assert _ground_z(model, 20.0, 0.0) == pytest.approx(-0.4, abs=1e-9)
+    assert generate_terrain(TerrainConfig()).height_at(20.0, 0.0) == 0.0

@@ -31,7 +31,8 @@ class TerrainConfig:
     gaps: strips across the whole width (constant x ranges), the first starting at
     x = gap_start, each gap_width wide, repeating every gap_spacing (start to start),
     gap_depth deep. Both keep a flat disc of radius flat_radius around the origin so the
-    robot starts on level ground.
+    robot starts on level ground. Beyond the grid the ground is the MJCF's floor plane at
+    the grid's lowest height (for gaps: a drop of gap_depth at the grid's edge).
     """
 
     kind: str = "flat"
@@ -90,13 +91,13 @@ class Terrain:
         return out
 
     def height_at(self, x: float, y: float) -> float:
-        """Height of the nearest cell (m); 0 outside the grid (the floor plane continues)."""
+        """Height of the nearest cell (m); outside the grid, the floor plane's height (its lowest point)."""
         ny, nx = self.shape
         j = round((x - self.origin_x) / self.resolution)
         i = round((y - self.origin_y) / self.resolution)
         if 0 <= i < ny and 0 <= j < nx:
             return float(self.heights[i, j])
-        return 0.0
+        return float(self.heights.min())  # add_terrain_to_spec moves the plane there
 
 
 def grid_shape(config: TerrainConfig) -> tuple[int, int]:
