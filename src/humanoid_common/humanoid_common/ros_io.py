@@ -7,11 +7,13 @@ from __future__ import annotations
 
 import importlib
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, ClassVar
 
 import numpy as np
+import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -123,3 +125,27 @@ class Diagnostics:
             logger.warning(message)
         else:
             logger.error(message)
+
+
+def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> None:
+    """The main() of every node: init, spin on an explicit executor, clean shutdown.
+
+    Ctrl-C and SIGTERM (ExternalShutdownException) end the spin quietly; a node with a
+    close() method (threads, CAN buses) gets it called before it is destroyed.
+    """
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = make_node()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if callable(close):
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()

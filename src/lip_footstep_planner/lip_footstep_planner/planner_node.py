@@ -23,15 +23,13 @@ import time
 from typing import Any
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PoseArray, Twist
 from nav_msgs.msg import Odometry
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_msgs.msg import Float32MultiArray, Float64MultiArray, MultiArrayDimension
 
 from humanoid_common import contract
-from humanoid_common.ros_io import Diagnostics, make_publisher, make_subscription
+from humanoid_common.ros_io import Diagnostics, make_publisher, make_subscription, run_node
 from lip_footstep_planner import ros_convert
 from lip_footstep_planner.command import CommandFilter, CommandLimits
 from lip_footstep_planner.gait import GaitState, gait_state
@@ -224,17 +222,7 @@ class PlannerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PlannerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(PlannerNode, args)
 
 
 if __name__ == "__main__":

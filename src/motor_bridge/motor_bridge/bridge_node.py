@@ -13,16 +13,14 @@ from pathlib import Path
 
 import can
 import numpy as np
-import rclpy
 from rclpy._rclpy_pybind11 import RCLError
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from humanoid_common import contract
 from humanoid_common.paths import config_file
-from humanoid_common.ros_io import Diagnostics, joint_vector, make_publisher, make_subscription
+from humanoid_common.ros_io import Diagnostics, joint_vector, make_publisher, make_subscription, run_node
 from motor_bridge.motor_map import MotorMap, load_motor_map
 from motor_bridge.runner import BridgeLoop
 from motor_bridge.state_machine import BridgeCore, BridgeSettings, Event
@@ -157,20 +155,7 @@ class MotorBridgeNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = MotorBridgeNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(MotorBridgeNode, args)
 
 
 if __name__ == "__main__":

@@ -11,11 +11,9 @@ import threading
 
 import can
 import numpy as np
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
-from humanoid_common.ros_io import Diagnostics
+from humanoid_common.ros_io import Diagnostics, run_node
 from motor_bridge.bridge_node import declare_config_file
 from motor_bridge.emulator import MotorEmulator
 from motor_bridge.motor_map import load_motor_map
@@ -54,20 +52,7 @@ class MotorEmulatorNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = MotorEmulatorNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(MotorEmulatorNode, args)
 
 
 if __name__ == "__main__":

@@ -24,17 +24,22 @@ import math
 from typing import Any
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Pose, PoseArray
 from nav_msgs.msg import Odometry
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from humanoid_common import contract
 from humanoid_common.robot import load_robot_config
-from humanoid_common.ros_io import Diagnostics, joint_vector, make_publisher, make_subscription, stamp_to_sec
+from humanoid_common.ros_io import (
+    Diagnostics,
+    joint_vector,
+    make_publisher,
+    make_subscription,
+    run_node,
+    stamp_to_sec,
+)
 from state_estimator.estimator import BaseStateEstimator, Estimate, EstimatorConfig
 from state_estimator.inputs import RejectCounter, imu_problem, stamp_problem
 from state_estimator.kalman import KalmanConfig, kalman_config_from_dict
@@ -305,17 +310,7 @@ class StateEstimatorNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = StateEstimatorNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(StateEstimatorNode, args)
 
 
 if __name__ == "__main__":
