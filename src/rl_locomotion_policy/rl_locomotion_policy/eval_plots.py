@@ -139,11 +139,13 @@ def heading_figure(traces: dict[str, Trace], th: Thresholds, path: Path) -> None
         t = np.arange(tr.yaw.shape[1]) * tr.dt_policy
         err = m.wrap(tr.yaw - target)
         for ep in range(err.shape[0]):
-            ax.plot(t, err[ep], lw=0.6, alpha=0.6, label=tr.scenario.name if ep == 0 else None)
+            n = len(t) if not np.isfinite(tr.fall_s[ep]) else round(tr.fall_s[ep] / tr.dt_policy)  # until a fall
+            ax.plot(t[:n], err[ep, :n], lw=0.6, alpha=0.6, label=tr.scenario.name if ep == 0 else None)
         ax.axvline(tr.turn_s or 0.0, color="k", lw=0.6)
         ax.axvline((tr.turn_s or 0.0) + th.heading_follow_s, color="k", ls=":", lw=0.6)
     ax.axhspan(-th.heading_tolerance, th.heading_tolerance, color="g", alpha=0.15, label="tolerance")
-    ax.set(xlabel="time (s)", ylabel="yaw - commanded heading (rad)", title="heading after the command turn")
+    ax.set(xlabel="time (s)", ylabel="yaw - commanded heading (rad)",
+           title="heading vs the new command (each episode until its end or fall)")
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
