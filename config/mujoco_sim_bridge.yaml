@@ -13,6 +13,11 @@
     model_path: ""             # MJCF override; empty: the model named in robot.yaml
     viewer: false              # mujoco.viewer window (only when a DISPLAY exists)
     record_path: ""            # .npz of qpos at 30 Hz written at shutdown, for `render --qpos`
+    # Hardware in the loop (src/motor_bridge/README.md): can_emulator hosts emulated motor
+    # controllers on the motor map's buses (emulator side); motor_bridge then owns
+    # joint_targets, joint_states and bridge/*. Needs timing_mode realtime.
+    actuation: internal_pd     # internal_pd | can_emulator
+    motor_config_file: ""      # can_emulator: motor map; empty: config/motor_bridge.yaml
     imu:
       seed: 0
       gyro_noise_std: 0.0      # rad/s, white noise per axis

@@ -8,6 +8,8 @@
   <license>Apache-2.0</license>
 
   <exec_depend>humanoid_common</exec_depend>
+  <!-- actuation can_emulator (hardware in the loop): the firmware emulator and motor map -->
+  <exec_depend>motor_bridge</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

@@ -119,10 +119,18 @@ class EmulatorLoop:
     """Serves emulated motors: answers each frame at once, steps the shafts at a fixed dt."""
 
     def __init__(self, emulator: MotorEmulator, buses: dict[str, can.BusABC], dt: float = 0.001,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, lock: threading.Lock | None = None,
+                 after_step: Callable[[], None] | None = None) -> None:
+        # lock: held while frames are served and the shafts step, so another thread (the
+        # simulator node's services) can touch a shared ShaftSource; after_step runs under it
+        # after every step (hardware in the loop publishes the simulation's sensors there).
         self.emulator, self.buses, self.dt, self.clock = emulator, buses, dt, clock
+        self.lock = lock or threading.Lock()
+        self.after_step = after_step
         self.frames = 0
         self.send_errors = 0
+        self.steps = 0
+        self.dropped_steps = 0  # steps given up when far behind the wall clock
 
     def serve_once(self) -> int:
         """Answer every frame waiting on the buses; returns how many were handled."""
@@ -149,11 +157,17 @@ class EmulatorLoop:
         next_step = self.clock()
         buses = list(self.buses.values())
         while not stop.is_set():
-            self.serve_once()
+            with self.lock:
+                self.serve_once()
             now = self.clock()
             if now >= next_step:
-                self.emulator.step(now, self.dt)
+                with self.lock:
+                    self.emulator.step(now, self.dt)
+                    if self.after_step is not None:
+                        self.after_step()
+                self.steps += 1
                 next_step += self.dt
                 if now - next_step > 0.1:  # far behind (machine busy): do not replay the backlog
+                    self.dropped_steps += round((now - next_step) / self.dt)
                     next_step = now
             wait_readable(buses, max(0.0, min(next_step - self.clock(), 0.002)))

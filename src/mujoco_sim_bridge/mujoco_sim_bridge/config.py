@@ -18,6 +18,11 @@ import yaml
 from mujoco_sim_bridge.terrain import TerrainConfig
 
 TIMING_MODES = ("realtime", "fast", "lockstep")
+# internal_pd: the MJCF's position actuators run the joint PD from joint_targets;
+# can_emulator: hardware in the loop, emulated motor controllers on the CAN buses of
+# motor_config_file compute the torques (motor_coupling.py) and motor_bridge owns
+# joint_targets and joint_states.
+ACTUATIONS = ("internal_pd", "can_emulator")
 
 PARAMETER_DEFAULTS: dict[str, Any] = {
     "timing_mode": "realtime",  # realtime | fast | lockstep
@@ -28,6 +33,8 @@ PARAMETER_DEFAULTS: dict[str, Any] = {
     "model_path": "",  # MJCF override; empty: robot.yaml's model
     "viewer": False,  # open mujoco.viewer when a DISPLAY exists
     "record_path": "",  # .npz of qpos at 30 Hz written at shutdown (for `render --qpos`)
+    "actuation": "internal_pd",  # internal_pd | can_emulator (hardware in the loop, realtime only)
+    "motor_config_file": "",  # can_emulator: the motor map; empty: config/motor_bridge.yaml
     "imu.seed": 0,
     "imu.gyro_noise_std": 0.0,  # rad/s, white noise per axis
     "imu.gyro_bias": [0.0, 0.0, 0.0],  # rad/s
@@ -69,6 +76,8 @@ class NodeConfig:
     lockstep_timeout: float
     viewer: bool
     record_path: str
+    actuation: str = "internal_pd"
+    motor_config_file: str = ""
 
 
 def _vector3(name: str, value: Any) -> tuple[float, float, float]:
@@ -107,6 +116,11 @@ def node_config_from_params(params: dict[str, Any]) -> NodeConfig:
     p = {**PARAMETER_DEFAULTS, **params}
     if p["timing_mode"] not in TIMING_MODES:
         raise ValueError(f"timing_mode {p['timing_mode']!r} not in {TIMING_MODES}")
+    if p["actuation"] not in ACTUATIONS:
+        raise ValueError(f"actuation {p['actuation']!r} not in {ACTUATIONS}")
+    if p["actuation"] == "can_emulator" and p["timing_mode"] != "realtime":
+        # the motor bridge and the firmware watchdog run on the wall clock
+        raise ValueError(f"actuation can_emulator needs timing_mode realtime (got {p['timing_mode']!r})")
     terrain_kwargs = {
         f.name: _typed(f"terrain.{f.name}", p[f"terrain.{f.name}"], type(f.default)) for f in fields(TerrainConfig)
     }
@@ -131,6 +145,8 @@ def node_config_from_params(params: dict[str, Any]) -> NodeConfig:
         lockstep_timeout=_positive("lockstep_timeout", p["lockstep_timeout"]),
         viewer=bool(p["viewer"]),
         record_path=str(p["record_path"]),
+        actuation=str(p["actuation"]),
+        motor_config_file=str(p["motor_config_file"]),
     )
 
 

@@ -9,13 +9,24 @@ Timing modes (parameter timing_mode):
             the sensors are published at its end; when no message comes for
             lockstep_timeout wall seconds the simulation carries on one period per timer
             tick (the watchdog puts it into damping), so a dead policy never freezes it.
+
+Actuation (parameter actuation):
+  internal_pd   the MJCF's actuators run the joint PD from joint_targets (the default).
+  can_emulator  hardware in the loop (motor_coupling.py): emulated motor controllers on
+                the emulator side of the motor map's CAN buses compute the torques and a
+                thread steps physics at 1 kHz of wall time (realtime only). No
+                joint_targets subscription, no joint_states, no bridge/damp: motor_bridge
+                owns those, as on the robot. The harness lets go on sim/release.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import time
+from contextlib import AbstractContextManager
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -50,11 +61,19 @@ class SimBridgeNode(Node):
         self.robot = load_robot_config()
         self.sim = Simulator(self.robot, self.cfg.sim)
         self._index = {n: i for i, n in enumerate(self.robot.joint_names)}
-        self._pubs = {
-            name: ros_io.make_publisher(self, name)
-            for name in ("joint_states", "imu/data", "clock", "ground_truth/odom", "ground_truth/feet",
-                         "ground_truth/contacts", "height_map")
-        }
+        # can_emulator: the emulator thread steps the simulation; everything else touching
+        # self.sim (services, pushes, viewer) holds its lock. internal_pd: one thread, no lock.
+        self._hil: Any = None
+        self._sim_lock: AbstractContextManager[Any] = contextlib.nullcontext()
+        self._hil_steps = 0
+        if self.cfg.actuation == "can_emulator":
+            self._hil = self._make_hil()
+            self._sim_lock = self._hil.lock
+        outputs = ["joint_states", "imu/data", "clock", "ground_truth/odom", "ground_truth/feet",
+                   "ground_truth/contacts", "height_map"]
+        if self._hil is not None:
+            outputs.remove("joint_states")  # motor_bridge publishes them (only one node may)
+        self._pubs = {name: ros_io.make_publisher(self, name) for name in outputs}
         self.diag = ros_io.Diagnostics(self, "simulation")
         self._warned: dict[str, float] = {}
         self._reported: tuple[SimState, str] | None = None
@@ -66,17 +85,37 @@ class SimBridgeNode(Node):
         self._joint_msg = JointState(name=list(self.robot.joint_names))
         self._imu_msg = Imu()
 
-        ros_io.make_subscription(self, "joint_targets", self._on_targets)
+        if self._hil is None:
+            ros_io.make_subscription(self, "joint_targets", self._on_targets)
         ros_io.make_subscription(self, "sim/push", self._on_push)
         self.create_service(Trigger, "sim/release", self._srv(self.sim.release, "released"))
         self.create_service(Trigger, "sim/reset", self._srv(self.sim.reset, "reset to the harness at q_ref"))
-        self.create_service(Trigger, "bridge/damp", self._srv(self.sim.damp, "damping (until sim/reset)"))
+        if self._hil is None:
+            self.create_service(Trigger, "bridge/damp", self._srv(self.sim.damp, "damping (until sim/reset)"))
 
         self._pubs["height_map"].publish(messages.height_map_msg(self.sim.terrain))
         self._report_state()
         self._start_timing()
         self._start_viewer()
         self.publish_sensors()
+        if self._hil is not None:
+            self._hil.start()  # after the first publish: from here on only its thread steps the sim
+
+    def _make_hil(self) -> Any:
+        """The coupled motor emulator on the emulator side of the motor map's buses (not started)."""
+        from motor_bridge.motor_map import load_motor_map
+        from mujoco_sim_bridge.motor_coupling import HilLoop
+
+        path = Path(self.cfg.motor_config_file) if self.cfg.motor_config_file else None
+        mmap = load_motor_map(path, self.robot)
+        try:
+            hil = HilLoop(self.sim, mmap, after_step=self._after_hil_step)
+        except Exception as err:  # can.CanError or OSError: a port taken, an interface missing
+            raise ValueError(f"cannot open the emulator side of the CAN buses {sorted(mmap.buses)}: {err}") from err
+        self.get_logger().info(
+            f"actuation can_emulator: {len(mmap.motors)} emulated motors on "
+            + ", ".join(f"{b.name}={b.interface}:{b.channel} (mirrored)" for b in mmap.buses.values()))
+        return hil
 
     # --- parameters -------------------------------------------------------------------
     def _declare_parameters(self) -> dict[str, Any]:
@@ -96,7 +135,9 @@ class SimBridgeNode(Node):
         self._wall0, self._sim0 = time.monotonic(), self.sim.time
         self._rtf_wall, self._rtf_sim = self._wall0, self.sim.time
         self._steps_per_publish = max(1, round(1.0 / (self.cfg.sensor_rate * self.robot.physics_dt)))
-        if mode == "realtime":
+        if self._hil is not None:  # the emulator thread paces physics; only the rate report here
+            self.create_timer(1.0 / contract.DIAGNOSTICS_RATE, self._report_rate, clock=self._wall)
+        elif mode == "realtime":
             self.create_timer(1.0 / self.cfg.sensor_rate, self._realtime_tick, clock=self._wall)
             self.create_timer(1.0 / contract.DIAGNOSTICS_RATE, self._report_rate, clock=self._wall)
         elif mode == "lockstep":
@@ -119,8 +160,12 @@ class SimBridgeNode(Node):
         now = time.monotonic()
         rtf = (self.sim.time - self._rtf_sim) / max(now - self._rtf_wall, 1e-9)
         self._rtf_wall, self._rtf_sim = now, self.sim.time
+        extra = {} if self._hil is None else {
+            "actuation": "can_emulator", "frames_served": self._hil.loop.frames,
+            "dropped_steps": self._hil.loop.dropped_steps, "reply_send_errors": self._hil.loop.send_errors}
         self.diag.report(_LEVEL[self.sim.state], f"{self.sim.state.value}, real-time factor {rtf:.2f}",
-                         state=self.sim.state.value, sim_time=f"{self.sim.time:.3f}", real_time_factor=f"{rtf:.3f}")
+                         state=self.sim.state.value, sim_time=f"{self.sim.time:.3f}", real_time_factor=f"{rtf:.3f}",
+                         **extra)
 
     def _lockstep_watch(self) -> None:
         # no joint_targets for lockstep_timeout: carry on at one period per tick (about real time)
@@ -146,6 +191,13 @@ class SimBridgeNode(Node):
             for _ in range(max(1, self.sim.steps_per_policy // self._steps_per_publish)):
                 self.advance(self._steps_per_publish)
 
+    def _after_hil_step(self) -> None:
+        """Emulator thread, under the sim lock, after each physics step: publish at sensor_rate."""
+        self._hil_steps += 1
+        if self._hil_steps % self._steps_per_publish == 0:
+            self.publish_sensors()
+            self._report_state()
+
     def advance(self, steps: int) -> None:
         """Step physics, publish, report state changes."""
         self.sim.step(steps)
@@ -157,10 +209,11 @@ class SimBridgeNode(Node):
         t = self.sim.time
         stamp = messages.sim_stamp(t)
         self._pubs["clock"].publish(messages.clock_msg(stamp))
-        joints = self.sim.joint_state()
-        self._pubs["joint_states"].publish(
-            messages.joint_state_msg(joints, self.robot.joint_names, stamp, self._joint_msg)
-        )
+        if "joint_states" in self._pubs:  # not with can_emulator: motor_bridge publishes them
+            joints = self.sim.joint_state()
+            self._pubs["joint_states"].publish(
+                messages.joint_state_msg(joints, self.robot.joint_names, stamp, self._joint_msg)
+            )
         self._pubs["imu/data"].publish(messages.imu_msg(self.sim.imu(), stamp, self._imu_msg))
         if t + 1e-9 >= self._next_gt:
             self._next_gt = t + 1.0 / self.cfg.ground_truth_rate
@@ -200,15 +253,17 @@ class SimBridgeNode(Node):
 
     def _on_push(self, msg: Any) -> None:
         try:
-            self.sim.push([msg.x, msg.y, msg.z])
+            with self._sim_lock:
+                self.sim.push([msg.x, msg.y, msg.z])
             self.get_logger().info(f"push: base velocity change ({msg.x:.2f}, {msg.y:.2f}, {msg.z:.2f}) m/s")
         except ValueError as err:
             self._warn("sim/push", f"sim/push rejected: {err}")
 
     def _srv(self, action: Any, what: str) -> Any:
         def handle(_request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-            action()
-            self._report_state()
+            with self._sim_lock:
+                action()
+                self._report_state()
             response.success, response.message = True, f"{what}; state {self.sim.state.value}"
             return response
 
@@ -229,9 +284,12 @@ class SimBridgeNode(Node):
     def _sync_viewer(self) -> None:
         # the window may have been closed by the user; the simulation carries on headless
         if self._viewer is not None and self._viewer.is_running():
-            self._viewer.sync()
+            with self._sim_lock:
+                self._viewer.sync()
 
     def close(self) -> None:
+        if self._hil is not None:
+            self._hil.close()
         if self._viewer is not None:
             self._viewer.close()
         if self.cfg.record_path and self._recorded:

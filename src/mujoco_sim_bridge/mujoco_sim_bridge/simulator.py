@@ -7,6 +7,10 @@ J = RobotConfig.motor_from_joint (ankle motor = knee + ankle, a fixed tendon), s
     tau_motor = clip(Kp (J q_des - J q) - Kd J qdot, -effort, +effort),
     tau_joint = J^T tau_motor   (= data.qfrc_actuator[6:], reported as joint effort).
 Damping (the bridge's safe state) zeroes the Kp terms of the actuators and keeps Kd.
+Hardware in the loop (use_external_torques, motor_coupling.py): every actuator gain is
+zeroed for good and the joint torques come from emulated motor controllers through
+data.qfrc_applied; the simulator's own target watchdog is off (the bridge and the
+firmware emulation have theirs).
 
 States: HELD (in the harness, PD to the targets), RUNNING, DAMPING, FALLEN.
 """
@@ -211,7 +215,7 @@ class Simulator:
         remaining = int(n)
         while remaining > 0:
             chunk = remaining
-            if self.state is SimState.RUNNING:
+            if self.state is SimState.RUNNING and not self.external_torques:
                 left = self._steps_until_watchdog()
                 if left <= 0:
                     self._enter_damping(f"no joint_targets for {self.config.target_timeout * 1e3:.0f} ms")
@@ -265,6 +269,26 @@ class Simulator:
     def projected_gravity(self) -> np.ndarray:
         """Unit gravity direction in the base frame (3,)."""
         return projected_gravity(self.data.qpos[3:7])
+
+    # --- hardware in the loop -----------------------------------------------------------
+    external_torques = False  # True once use_external_torques ran (for the life of this Simulator)
+
+    def use_external_torques(self) -> None:
+        """Switch the MJCF's actuators off for good; joint torques only from apply_joint_torques.
+
+        The model is this Simulator's own copy, so the MJCF on disk and every other
+        simulator keep their PD. Kp, Kv and the damping Kd are zeroed: emulated motor
+        controllers run the PD, and the simulator must not add its own on top.
+        """
+        self.external_torques = True
+        self._kp_gain[:] = 0.0
+        self._kp_bias[:] = 0.0
+        self.model.actuator_biasprm[:, 2] = 0.0  # -Kv of the position actuators
+        self._set_gains(damping=False)
+
+    def apply_joint_torques(self, tau_q: np.ndarray) -> None:
+        """Joint torques (N m, (10,), joint order) held until the next call (or reset)."""
+        self.data.qfrc_applied[FREE_NV:] = tau_q
 
     # --- internals --------------------------------------------------------------------
     _dirty = False
