@@ -21,11 +21,18 @@ nodes:
     bridge: sim
     use_sim_time: false  # the clock source runs on wall time (see graph.yaml)
     parameters: {timing_mode: lockstep}
-  - name: motor_emulator
-    package: motor_bridge
-    executable: motor_emulator
-    params: [motor_bridge.yaml]
+  # bridge can: hardware in the loop in simulation. The simulator hosts emulated motor
+  # controllers on the emulator side of motor_bridge.yaml's buses (udp_loopback only: it
+  # refuses a real bus) and applies their torques; motor_bridge owns joint_targets,
+  # joint_states and bridge/*. The harness lets go on sim/release. (On the robot: a graph
+  # without this entry, buses on socketcan.)
+  - name: sim_bridge
+    package: mujoco_sim_bridge
+    executable: sim_bridge
+    params: [mujoco_sim_bridge.yaml]
     bridge: can
+    use_sim_time: false
+    parameters: {actuation: can_emulator, timing_mode: realtime}
   - name: motor_bridge
     package: motor_bridge
     executable: motor_bridge

@@ -22,7 +22,7 @@ from motor_bridge.runner import BridgeLoop, EmulatorLoop
 from motor_bridge.state_machine import BridgeCore, BridgeSettings, State
 from motor_bridge.transport import open_bus
 from mujoco_sim_bridge.config import node_config_from_params
-from mujoco_sim_bridge.motor_coupling import MujocoShaft, coupled_emulator
+from mujoco_sim_bridge.motor_coupling import MujocoShaft, check_emulated_buses, coupled_emulator
 from mujoco_sim_bridge.simulator import SimState, Simulator
 
 ROBOT = load_robot_config()
@@ -208,3 +208,11 @@ def test_can_emulator_actuation_needs_realtime_and_a_known_name() -> None:
         node_config_from_params({"actuation": "can_emulator", "timing_mode": "lockstep"})
     with pytest.raises(ValueError, match="actuation"):
         node_config_from_params({"actuation": "magic"})
+
+
+def test_the_emulator_refuses_a_real_can_bus() -> None:
+    real = dict(MMAP.buses)
+    real["can0"] = BusSpec("can0", "socketcan", "can0")
+    with pytest.raises(ValueError, match="never answer on a real CAN bus"):
+        check_emulated_buses(MotorMap(MMAP.motors, real, MMAP.transmission, ROBOT))
+    check_emulated_buses(MMAP)  # the repository's udp_loopback buses are fine

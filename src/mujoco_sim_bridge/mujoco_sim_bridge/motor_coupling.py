@@ -33,6 +33,18 @@ from motor_bridge.runner import EmulatorLoop
 from motor_bridge.transport import open_bus
 from mujoco_sim_bridge.simulator import FREE_NQ, FREE_NV, Simulator
 
+# Buses an emulator may answer on: ones that cannot reach a real motor. On socketcan a
+# simulated motor would answer the robot's bridge beside the real controllers.
+EMULATED_INTERFACES = ("udp_loopback", "virtual")
+
+
+def check_emulated_buses(mmap: MotorMap) -> None:
+    """ValueError naming the bus when one is not an emulated (loopback or in-process) bus."""
+    real = {b.name: b.interface for b in mmap.buses.values() if b.interface not in EMULATED_INTERFACES}
+    if real:
+        raise ValueError(f"hardware in the loop only on {EMULATED_INTERFACES} buses, not {real}: "
+                         "an emulated motor must never answer on a real CAN bus")
+
 
 class MujocoShaft:
     """ShaftSource on a Simulator: protocol-unit shaft state from qpos/qvel, torques to qfrc_applied.
@@ -49,14 +61,16 @@ class MujocoShaft:
         # direction is +/-1, so direction * gear_ratio maps both ways (see MotorSpec)
         self._scale = np.array([m.direction * m.gear_ratio for m in mmap.motors])
         self._zero = mmap.vector("zero_offset")
+        # joint -> protocol in one product: the emulator reads the shafts for every frame
+        self._raw_from_joint = self._scale[:, None] * self._jac
         self.joint_torques = np.zeros(len(mmap.motors))  # N m, tau_q of the last advance()
         sim.use_external_torques()
 
     def positions(self) -> np.ndarray:
-        return self._scale * (self._jac @ self.sim.data.qpos[FREE_NQ:]) + self._zero
+        return self._raw_from_joint @ self.sim.data.qpos[FREE_NQ:] + self._zero
 
     def velocities(self) -> np.ndarray:
-        return self._scale * (self._jac @ self.sim.data.qvel[FREE_NV:])
+        return self._raw_from_joint @ self.sim.data.qvel[FREE_NV:]
 
     def joint_torques_for(self, torques: np.ndarray) -> np.ndarray:
         """Protocol torques per motor (N m) -> joint torques tau_q = J^T tau_m (N m)."""
@@ -87,6 +101,7 @@ class HilLoop:
 
     def __init__(self, sim: Simulator, mmap: MotorMap, after_step: Callable[[], None] | None = None,
                  reply_length: int = 6) -> None:
+        check_emulated_buses(mmap)
         self.emulator = coupled_emulator(sim, mmap, reply_length)
         self.buses: dict[str, can.BusABC] = {}
         try:

@@ -104,10 +104,11 @@ class SimBridgeNode(Node):
     def _make_hil(self) -> Any:
         """The coupled motor emulator on the emulator side of the motor map's buses (not started)."""
         from motor_bridge.motor_map import load_motor_map
-        from mujoco_sim_bridge.motor_coupling import HilLoop
+        from mujoco_sim_bridge.motor_coupling import HilLoop, check_emulated_buses
 
         path = Path(self.cfg.motor_config_file) if self.cfg.motor_config_file else None
         mmap = load_motor_map(path, self.robot)
+        check_emulated_buses(mmap)
         try:
             hil = HilLoop(self.sim, mmap, after_step=self._after_hil_step)
         except Exception as err:  # can.CanError or OSError: a port taken, an interface missing
