@@ -21,9 +21,10 @@ nodes:
   # bridge can: hardware in the loop in simulation. The simulator hosts emulated motor
   # controllers on the emulator side of motor_bridge.yaml's buses (udp_loopback only: it
   # refuses a real bus) and applies their torques; motor_bridge owns joint_targets,
-  # joint_states and bridge/*. The harness lets go on sim/release. (On the robot: a graph
-  # without this entry, buses on socketcan.)
-  - name: sim_bridge
+  # joint_states and bridge/*. The harness lets go on sim/release. Its own node name:
+  # it is not the robot interface (motor_bridge is). On the robot: a graph without this
+  # entry, buses on socketcan.
+  - name: hil_sim
     package: mujoco_sim_bridge
     executable: sim_bridge
     params: [mujoco_sim_bridge.yaml]

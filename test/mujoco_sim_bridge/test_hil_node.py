@@ -150,7 +150,7 @@ def _trigger(mon: DemoMonitor, service: str) -> tuple[bool, str]:
 def test_ten_second_walk_through_the_can_path(tmp_path: Path) -> None:
     """Issue 8 item 5: the closed-loop walk of test_walk_demo, but through motor_bridge and emulated motors.
 
-    config/graph.yaml with --bridge can: sim_bridge (actuation can_emulator, real time) and
+    config/graph.yaml with --bridge can: hil_sim (sim_bridge, actuation can_emulator, real time) and
     motor_bridge in place of the simulator's PD, so the policy's targets reach the joints
     with the protocol's quantisation and the bus latency. Real time, not lockstep: the bus
     and the firmware watchdog run on the wall clock, so this needs a real-time factor near
@@ -162,7 +162,7 @@ def test_ten_second_walk_through_the_can_path(tmp_path: Path) -> None:
     config = private_motor_config(tmp_path)
     graph = load_graph(bridge="can", overrides={
         "policy": {"policy_path": str(WALK_POLICY)}, "motor_bridge": {"config_file": str(config)},
-        "sim_bridge": {"motor_config_file": str(config)}})
+        "hil_sim": {"motor_config_file": str(config)}})
     domain = next_domain_id()
     procs = {n.name: NodeProcess(n.package, n.executable, domain, tmp_path,
                                  args=n.ros_args(graph.namespace, graph.use_sim_time)) for n in graph.nodes}
