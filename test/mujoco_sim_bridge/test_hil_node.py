@@ -161,7 +161,8 @@ def test_ten_second_walk_through_the_can_path(tmp_path: Path) -> None:
 
     config = private_motor_config(tmp_path)
     graph = load_graph(bridge="can", overrides={
-        "policy": {"policy_path": str(WALK_POLICY)}, "motor_bridge": {"config_file": str(config)},
+        # autostart none (as graph_demo.yaml): stand and walk are requested once the motors are active
+        "policy": {"policy_path": str(WALK_POLICY), "autostart": "none"}, "motor_bridge": {"config_file": str(config)},
         "hil_sim": {"motor_config_file": str(config)}})
     domain = next_domain_id()
     procs = {n.name: NodeProcess(n.package, n.executable, domain, tmp_path,
@@ -177,9 +178,10 @@ def test_ten_second_walk_through_the_can_path(tmp_path: Path) -> None:
         assert mon.request("stand")[0]
         assert _trigger(mon, "sim/release")[0]  # no joint_targets reach the simulator to release it
         assert mon.request("walk")[0]
+        walk_start = time.time()  # the sensors are stamped on wall time in this graph (like a robot)
         outcome = drive(mon, running, parse_segments("1:0,10:0.5"))  # type: ignore[arg-type]
         assert outcome.code == EXIT_OK, outcome.summary
-        m = metrics(mon.rec, outcome.sim_time_start)
+        m = metrics(mon.rec, walk_start)
         assert m["distance_walked"] == pytest.approx(m["distance_commanded"], rel=0.2), m
     finally:
         mon.close()

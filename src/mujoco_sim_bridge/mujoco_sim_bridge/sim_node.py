@@ -196,8 +196,17 @@ class SimBridgeNode(Node):
         """Emulator thread, under the sim lock, after each physics step: publish at sensor_rate."""
         self._hil_steps += 1
         if self._hil_steps % self._steps_per_publish == 0:
-            self.publish_sensors()
-            self._report_state()
+            try:
+                self.publish_sensors()
+                self._report_state()
+            except Exception:
+                if rclpy.ok(context=self.context):
+                    raise
+                # SIGINT/SIGTERM shut the context down under this thread: a normal stop
+
+    def _wall_stamp(self) -> Any:
+        """System time (what the node clock gives without use_sim_time, as the can graph runs)."""
+        return self.get_clock().now().to_msg()
 
     def advance(self, steps: int) -> None:
         """Step physics, publish, report state changes."""
@@ -210,6 +219,10 @@ class SimBridgeNode(Node):
         t = self.sim.time
         stamp = messages.sim_stamp(t)
         self._pubs["clock"].publish(messages.clock_msg(stamp))
+        if self._hil is not None:
+            # the can graph runs on wall time like the robot: stamp the sensors the way a
+            # hardware driver does (the estimator checks imu against joint_states stamps)
+            stamp = self._wall_stamp()
         if "joint_states" in self._pubs:  # not with can_emulator: motor_bridge publishes them
             joints = self.sim.joint_state()
             self._pubs["joint_states"].publish(
