@@ -3,7 +3,7 @@
 One scenario (module fixture) with an untrained smoke-exported policy: the graph comes up,
 data flows, the policy stands, the first target releases the harness, then the policy
 process is killed and the simulator must go to damping within 100 ms of simulated time.
-An untrained policy falls within about a second, so the kill comes 0.15 s after release.
+An untrained policy falls within about a second, so the kill comes 0.3 s after release.
 The 10 s walk (issue 7 item 7) needs the committed trained policy and is skipped without it.
 """
 
@@ -26,7 +26,7 @@ from humanoid_common.walk_demo import DEMO_SEGMENTS, Segment, command_at, parse_
 COMMITTED_POLICY = Path(__file__).resolve().parents[2] / "src/rl_locomotion_policy/policies/walk/policy.pt"
 # WALK_TEST_POLICY=/path/policy.pt runs the walk test on an exported checkpoint instead
 WALK_POLICY = Path(os.environ.get("WALK_TEST_POLICY", str(COMMITTED_POLICY)))
-KILL_AFTER_RELEASE = 0.15  # s of sim time: before an untrained policy tips over
+KILL_AFTER_RELEASE = 0.3  # s of sim time: before an untrained policy tips over (about 0.8 s)
 
 
 # --- pure parts ---------------------------------------------------------------------------
@@ -104,7 +104,8 @@ def loop_run(smoke_policy: Path, tmp_path_factory: pytest.TempPathFactory) -> Lo
         release = next(t for t, s, _ in mon.rec.sim_states if s == "running")
         assert mon.spin_until(lambda: (mon.sim_time or 0.0) >= release + KILL_AFTER_RELEASE, 30.0), \
             f"sim time stuck at {mon.sim_time} after the release at {release}"
-        at_kill = Recording(targets=mon.rec.targets, ground_truth=list(mon.rec.ground_truth),
+        at_kill = Recording(targets=mon.rec.targets, target_stamps=list(mon.rec.target_stamps),
+                            ground_truth=list(mon.rec.ground_truth),
                             estimate=list(mon.rec.estimate), sim_states=list(mon.rec.sim_states))
         procs["policy"].kill()  # SIGKILL, as a crash
         mon.spin_until(lambda: mon.rec.sim_states[-1][1] in ("damping", "fallen"), 30.0)
@@ -126,6 +127,12 @@ def test_closed_loop_data_flows_in_lockstep(loop_run: LoopRun) -> None:
     # received cover the sim time since the release (a few in flight at either end)
     periods = round((gt[-1, 0] - loop_run.release_time) / 0.01)
     assert rec.targets >= periods - 2, (rec.targets, periods, loop_run.logs)
+    # the policy stamps each target with its /clock time: one period after the previous
+    # target's on average, never more than a few periods apart. Single steps of 0 then 20 ms
+    # happen when the policy takes gait_phase before the /clock of the same period (two
+    # topics, no order between them); 20 ms alone is a target this probe missed (keep last 1)
+    steps = np.round(np.diff(rec.target_stamps[5:]), 6)
+    assert len(steps) > 5 and np.all(steps <= 0.03) and abs(np.mean(steps) - 0.01) < 0.0025, steps
     # the estimator's height tracks the simulator's while the robot stands (paired by stamp)
     truth = {round(row[0], 3): row[3] for row in gt}
     errors = [abs(row[3] - truth[round(row[0], 3)]) for row in est if round(row[0], 3) in truth]

@@ -42,6 +42,7 @@ class Recording:
     sim_states: list[tuple[float, str, str]] = field(default_factory=list)
     targets: int = 0
     last_target_stamp: float = math.nan  # s, header stamp of the newest joint_targets
+    target_stamps: list[float] = field(default_factory=list)  # s, header stamps of joint_targets
 
 
 def projected_gravity_xy(w: float, x: float, y: float, z: float) -> tuple[float, float]:
@@ -167,6 +168,7 @@ class DemoMonitor:
     def _on_targets(self, msg: Any) -> None:
         self.rec.targets += 1
         self.rec.last_target_stamp = ros_io.stamp_to_sec(msg.header.stamp)
+        self.rec.target_stamps.append(self.rec.last_target_stamp)
 
     def _on_diag(self, msg: Any) -> None:
         for status in msg.status:
