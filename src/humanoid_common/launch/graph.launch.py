@@ -22,7 +22,8 @@ def _nodes(context, *args, **kwargs):  # type: ignore[no-untyped-def]
     )
     actions = []
     for spec in graph.nodes:
-        parameters = [str(p) for p in spec.params] + [dict(spec.parameters, use_sim_time=graph.use_sim_time)]
+        sim_time = spec.sim_time(graph.use_sim_time)
+        parameters = [str(p) for p in spec.params] + [dict(spec.parameters, use_sim_time=sim_time)]
         actions.append(Node(
             package=spec.package, executable=spec.executable, name=spec.name, namespace=graph.namespace or None,
             parameters=parameters, remappings=list(spec.remaps), arguments=list(spec.arguments), output="screen",
