@@ -233,6 +233,11 @@ def run(args: argparse.Namespace, domain_id: int) -> tuple[Outcome, DemoMonitor 
         ok, message = mon.request("walk")
         if not ok:
             return Outcome(EXIT_GRAPH, f"the policy did not start walking: {message}"), mon
+        # the script starts at the release, not at the request: the policy's first
+        # TorchScript calls are slow and lockstep carries on (held) meanwhile
+        if not mon.spin_until(lambda: mon.sim_state in ("running", "damping", "fallen") or mon.policy_state == "damping"
+                              or launcher.poll() is not None, STARTUP_TIMEOUT):
+            return Outcome(EXIT_GRAPH, f"no joint_targets released the harness in {STARTUP_TIMEOUT:.0f} s"), mon
         return drive(mon, launcher, args.segments), mon
     finally:
         mon.spin_for(0.2)  # take what is in flight before the graph goes
