@@ -167,3 +167,42 @@ def test_ten_second_walk_with_the_committed_policy(tmp_path: Path) -> None:
 
     m = metrics(mon.rec, outcome.sim_time_start)
     assert m["distance_walked"] == pytest.approx(m["distance_commanded"], rel=0.2), m
+
+
+# --- the demo driver ----------------------------------------------------------------------
+@pytest.mark.slow
+def test_demo_with_an_untrained_policy_reports_the_fall_and_exits_1(smoke_policy: Path, tmp_path: Path) -> None:
+    from humanoid_common import walk_demo
+
+    out = tmp_path / "demo"
+    code = _run_demo(["--out", str(out), "--segments", "2:0,2:0.5", "--set", f"policy.policy_path={smoke_policy}"])
+    assert code == walk_demo.EXIT_FELL
+    report = (out / "report.md").read_text()
+    assert "FAILED" in report and "FELL" in report
+    for name in ("velocity.png", "steps.png", "contacts.png", "bag/metadata.yaml"):
+        assert (out / name).is_file(), name
+
+
+@pytest.mark.slow
+def test_demo_without_a_policy_says_so_and_exits_3(tmp_path: Path) -> None:
+    from humanoid_common import walk_demo
+
+    out = tmp_path / "demo"
+    code = _run_demo(["--out", str(out), "--no-bag", "--set", f"policy.policy_path={tmp_path / 'missing.pt'}"])
+    assert code == walk_demo.EXIT_NO_POLICY
+    assert "no policy loaded" in (out / "report.md").read_text()
+
+
+def _run_demo(argv: list[str]) -> int:
+    """walk_demo.main in this process, in a private domain."""
+    from humanoid_common import walk_demo
+
+    old = os.environ.get("ROS_DOMAIN_ID")
+    os.environ["ROS_DOMAIN_ID"] = str(next_domain_id())
+    try:
+        return walk_demo.main(argv)
+    finally:
+        if old is None:
+            del os.environ["ROS_DOMAIN_ID"]
+        else:
+            os.environ["ROS_DOMAIN_ID"] = old
