@@ -6,10 +6,7 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 bash scripts/setup.sh
-# colcon's setup.bash reads unset variables (COLCON_TRACE): source it without -u
-set +u
 # shellcheck disable=SC1091
 source scripts/env.sh
-set -u
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-7}"
 exec walk_demo "$@"
