@@ -51,3 +51,22 @@ def start_node(domain_id: int, tmp_path: Path) -> Iterator[object]:
     yield _start
     for proc in started:
         proc.stop()
+
+
+@pytest.fixture(scope="session")
+def smoke_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One 2-iteration smoke training run per test session (8 environments): its folder holds
+    model_0.pt, model_1.pt, train_record.json and exported/policy.pt (+ .onnx). Untrained:
+    for tests of the plumbing, never of walking. Made from committed files only."""
+    from rl_locomotion_policy.train import main
+
+    run = tmp_path_factory.mktemp("smoke_run")
+    assert main(["--iterations", "2", "--num-envs", "8", "--run-dir", str(run), "--threads", "1",
+                 "--save-interval", "1"]) == 0
+    return run
+
+
+@pytest.fixture(scope="session")
+def smoke_policy(smoke_run: Path) -> Path:
+    """The smoke run's exported TorchScript policy (with its contract)."""
+    return smoke_run / "exported" / "policy.pt"

@@ -72,17 +72,6 @@ class LoopRun:
     logs: str
 
 
-@pytest.fixture(scope="module")
-def smoke_policy(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """An untrained policy exported by a one-iteration training run (only committed files)."""
-    from rl_locomotion_policy.train import main
-
-    run = tmp_path_factory.mktemp("smoke_run")
-    assert main(["--iterations", "1", "--num-envs", "8", "--run-dir", str(run), "--threads", "1",
-                 "--save-interval", "1"]) == 0
-    return run / "exported" / "policy.pt"
-
-
 def _start_graph(policy: Path, domain: int, log_dir: Path) -> dict[str, NodeProcess]:
     graph = load_graph(config_dir() / "graph_demo.yaml", overrides={"policy": {"policy_path": str(policy)}})
     return {n.name: NodeProcess(n.package, n.executable, domain, log_dir, args=n.ros_args(graph.namespace,

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import socket
 import time
 from pathlib import Path
 
@@ -14,21 +13,11 @@ from std_srvs.srv import Trigger
 
 from humanoid_common.robot import load_robot_config
 from humanoid_common.ros_io import make_publisher, make_subscription
+from humanoid_common.testing import free_udp_ports
 from motor_bridge.motor_map import read_parameters
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-
-def free_udp_ports(n: int) -> list[int]:
-    """n loopback UDP ports free right now (bound to port 0, then released)."""
-    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
-    try:
-        for s in socks:
-            s.bind(("127.0.0.1", 0))
-        return [s.getsockname()[1] for s in socks]
-    finally:
-        for s in socks:
-            s.close()
 
 
 def private_config(tmp_path: Path) -> Path:

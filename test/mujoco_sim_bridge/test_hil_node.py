@@ -10,7 +10,6 @@ path (issue 8 item 5) needs the trained policy and is skipped without it.
 from __future__ import annotations
 
 import os
-import socket
 import time
 from pathlib import Path
 
@@ -25,7 +24,7 @@ from humanoid_common.graph import load_graph
 from humanoid_common.paths import config_dir
 from humanoid_common.robot import load_robot_config
 from humanoid_common.ros_io import make_publisher, make_subscription
-from humanoid_common.testing import NodeProcess, next_domain_id
+from humanoid_common.testing import NodeProcess, free_udp_ports, next_domain_id
 from humanoid_common.walk_demo import EXIT_OK
 from motor_bridge.motor_map import read_parameters
 
@@ -36,21 +35,11 @@ KNEE = ROBOT.joint_names.index("right_knee")
 KNEE_OFFSET = 0.4  # rad more bent: lifts the harnessed robot's right foot (~6 cm in the sim)
 
 
-def _free_udp_ports(n: int) -> list[int]:
-    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
-    try:
-        for s in socks:
-            s.bind(("127.0.0.1", 0))
-        return [s.getsockname()[1] for s in socks]
-    finally:
-        for s in socks:
-            s.close()
-
 
 def private_motor_config(tmp_path: Path) -> Path:
     """config/motor_bridge.yaml on this test's own ports, a short ramp and lenient timeouts (loaded machine)."""
     params = read_parameters()
-    ports = _free_udp_ports(2 * len(params["buses"]))
+    ports = free_udp_ports(2 * len(params["buses"]))
     for k, bus in enumerate(params["buses"].values()):
         bus["channel"] = f"{ports[2 * k]}:{ports[2 * k + 1]}"
     params["enable_ramp_time"] = 0.3

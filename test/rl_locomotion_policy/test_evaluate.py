@@ -152,20 +152,10 @@ def test_added_pushes_change_velocity_by_exactly_v_and_training_default_is_uncha
 # --- the command end to end ----------------------------------------------------------------------
 
 
-@pytest.fixture(scope="module")
-def untrained_policy(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from rl_locomotion_policy.train import main as train
-
-    run = tmp_path_factory.mktemp("run")
-    assert train(["--iterations", "1", "--num-envs", "4", "--run-dir", str(run), "--threads", "1",
-                  "--save-interval", "1"]) == 0
-    return run / "exported" / "policy.pt"
-
-
 @pytest.mark.slow
-def test_evaluate_command_writes_summary_and_figures(untrained_policy: Path, tmp_path: Path) -> None:
+def test_evaluate_command_writes_summary_and_figures(smoke_policy: Path, tmp_path: Path) -> None:
     out = tmp_path / "eval"
-    rc = main(["--policy", str(untrained_policy), "--out", str(out), "--episodes", "2", "--duration", "1.0",
+    rc = main(["--policy", str(smoke_policy), "--out", str(out), "--episodes", "2", "--duration", "1.0",
                "--threads", "1", "--scenarios", "forward_0.5", "turn_90"])
     assert rc == 0
     summary = json.loads((out / "summary.json").read_text())

@@ -17,20 +17,10 @@ from rl_locomotion_policy.observation import OBSERVATION_SIZE
 ROBOT = load_robot_config()
 
 
-@pytest.fixture(scope="module")
-def exported(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from rl_locomotion_policy.train import main
-
-    run = tmp_path_factory.mktemp("run")
-    assert main(["--iterations", "2", "--num-envs", "8", "--run-dir", str(run), "--threads", "1",
-                 "--save-interval", "1"]) == 0
-    assert (run / "model_1.pt").is_file() and (run / "train_record.json").is_file()
-    return run
-
-
 @pytest.mark.slow
-def test_trained_policy_exports_and_reloads_with_its_contract(exported: Path) -> None:
-    policy = load_policy(exported / "exported" / "policy.pt", ROBOT)
+def test_trained_policy_exports_and_reloads_with_its_contract(smoke_run: Path) -> None:
+    assert (smoke_run / "model_1.pt").is_file() and (smoke_run / "train_record.json").is_file()
+    policy = load_policy(smoke_run / "exported" / "policy.pt", ROBOT)
     assert policy.contract.joint_names == ROBOT.joint_names
     assert policy.contract.observation_size == OBSERVATION_SIZE
     actions = policy(np.zeros((3, OBSERVATION_SIZE), np.float32))
@@ -39,16 +29,16 @@ def test_trained_policy_exports_and_reloads_with_its_contract(exported: Path) ->
     assert np.all(q_des <= ROBOT.upper + 1e-12)
     import onnx
 
-    model = onnx.load(str(exported / "exported" / "policy.onnx"))
+    model = onnx.load(str(smoke_run / "exported" / "policy.onnx"))
     assert any(p.key == "contract.json" for p in model.metadata_props)
 
 
 @pytest.mark.slow
-def test_resume_from_checkpoint_and_corrupt_checkpoint(exported: Path, tmp_path: Path) -> None:
+def test_resume_from_checkpoint_and_corrupt_checkpoint(smoke_run: Path, tmp_path: Path) -> None:
     from rl_locomotion_policy.train import main
 
     assert main(["--iterations", "1", "--num-envs", "8", "--run-dir", str(tmp_path / "r"), "--threads", "1",
-                 "--resume", str(exported / "model_1.pt")]) == 0
+                 "--resume", str(smoke_run / "model_1.pt")]) == 0
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"not a checkpoint")
     assert main(["--iterations", "1", "--num-envs", "8", "--run-dir", str(tmp_path / "r2"), "--threads", "1",
@@ -56,10 +46,10 @@ def test_resume_from_checkpoint_and_corrupt_checkpoint(exported: Path, tmp_path:
 
 
 @pytest.mark.slow
-def test_mismatched_robot_is_refused_naming_the_field(exported: Path) -> None:
+def test_mismatched_robot_is_refused_naming_the_field(smoke_run: Path) -> None:
     other = replace(ROBOT, q_ref=ROBOT.q_ref + 0.1, kp=40.0)
     with pytest.raises(PolicyContractError, match=r"q_ref.*kp 30.0 != robot 40.0"):
-        load_policy(exported / "exported" / "policy.pt", other)
+        load_policy(smoke_run / "exported" / "policy.pt", other)
 
 
 def test_files_without_contract_or_corrupt_are_refused(tmp_path: Path) -> None:

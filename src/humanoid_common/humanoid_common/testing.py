@@ -7,6 +7,7 @@ from __future__ import annotations
 import itertools
 import os
 import signal
+import socket
 import subprocess
 import time
 from collections.abc import Callable
@@ -24,6 +25,19 @@ _DOMAIN_COUNTER = itertools.count()
 def next_domain_id() -> int:
     """A ROS_DOMAIN_ID not used by another test of this run (pid-spread, then sequential)."""
     return 1 + (os.getpid() * 7 + next(_DOMAIN_COUNTER)) % 100
+
+
+def free_udp_ports(n: int) -> list[int]:
+    """n loopback UDP ports free right now (bound to port 0, then released), so tests that
+    run side by side each get their own CAN-over-UDP buses."""
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
+    try:
+        for s in socks:
+            s.bind(("127.0.0.1", 0))
+        return [s.getsockname()[1] for s in socks]
+    finally:
+        for s in socks:
+            s.close()
 
 
 def ros_env(domain_id: int) -> dict[str, str]:
