@@ -19,6 +19,10 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <!-- from PyPI (no rosdep key; requirements.txt pins them): rosbags -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

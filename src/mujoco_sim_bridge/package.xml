@@ -19,6 +19,10 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- from PyPI (no rosdep key; requirements.txt pins them): mujoco -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -18,6 +18,9 @@
   <exec_depend>lip_footstep_planner</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-torch</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- from PyPI (no rosdep key; requirements.txt pins them): mujoco, rsl-rl-lib, tensordict, onnx -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -17,6 +17,7 @@
   <exec_depend>std_msgs</exec_depend>
   <!-- MuJoCo (leg kinematics) comes from PyPI (requirements.txt): no rosdep key -->
   <exec_depend>python3-numpy</exec_depend>
+  <!-- from PyPI (no rosdep key; requirements.txt pins them): mujoco -->
   <test_depend>python3-pytest</test_depend>
 
   <export>
