@@ -197,9 +197,8 @@ class StepTrackingEnv:
         self._sample_commands(rows)
         # one forward pass so the sensors (feet, CoM) describe the reset pose
         self._refresh_sensors(rows)
-        feet = self.robot_state().feet_pos
-        feet_yaw = self.robot_state().feet_yaw
-        self.planner.reset(rows, feet, feet_yaw, yaw_of(self.qpos[:, 3:7]))
+        state = self.robot_state()
+        self.planner.reset(rows, state.feet_pos, state.feet_yaw, yaw_of(state.base_quat))
 
     def _refresh_sensors(self, rows: np.ndarray) -> None:
         data = self._datas[0]
@@ -277,6 +276,7 @@ class StepTrackingEnv:
         )
         self.state = states[:, -1].copy()
         self.sensordata = sensordata[:, -1].copy()
+        # RMS motor torque over the policy period's physics steps (what the torque terms penalise)
         torques = np.sqrt(np.mean(sensordata[:, :, self._sensor_block("tau")] ** 2, axis=1))
         self.elapsed += cfg.policy_dt
         self.episode_length_buf += 1
@@ -344,4 +344,5 @@ class StepTrackingEnv:
         return {"log": log}
 
     def close(self) -> None:
-        self._pool.close() if hasattr(self._pool, "close") else None
+        """Stop the rollout thread pool."""
+        self._pool.close()
