@@ -8,10 +8,10 @@ import mujoco
 import numpy as np
 import pytest
 
+from humanoid_common.geometry import fall_reason
 from humanoid_common.robot import load_robot_config
 from mujoco_sim_bridge.config import ImuNoise, SimConfig
 from mujoco_sim_bridge.harness import harness_engaged, harness_qpos
-from mujoco_sim_bridge.safety import fall_reason
 from mujoco_sim_bridge.simulator import ModelLoadError, SimState, Simulator, TargetError
 
 ROBOT = load_robot_config()

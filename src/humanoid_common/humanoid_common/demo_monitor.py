@@ -13,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 from geometry_msgs.msg import Twist
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -20,10 +21,11 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from humanoid_common import contract, ros_io
+from humanoid_common.geometry import FALL_MAX_TILT, FALL_MIN_BASE_HEIGHT, projected_gravity
 
-# The paper's termination limits (the policy's and the simulator's fall check use the same).
-FALL_HEIGHT = 0.3  # m, base height above the ground
-FALL_TILT = 0.7  # |projected gravity x or y|
+# The paper's termination limits, as the policy's and the simulator's fall checks.
+FALL_HEIGHT = FALL_MIN_BASE_HEIGHT
+FALL_TILT = FALL_MAX_TILT
 
 
 @dataclass
@@ -46,8 +48,9 @@ class Recording:
 
 
 def projected_gravity_xy(w: float, x: float, y: float, z: float) -> tuple[float, float]:
-    """x, y of gravity (0, 0, -1) rotated into the base frame: R^T e_z, negated."""
-    return 2.0 * (w * y - x * z), -2.0 * (y * z + w * x)
+    """x, y of gravity (0, 0, -1) rotated into the base frame."""
+    gx, gy, _ = projected_gravity(np.array([w, x, y, z]))
+    return float(gx), float(gy)
 
 
 def fall_reason(row: tuple[float, ...]) -> str | None:

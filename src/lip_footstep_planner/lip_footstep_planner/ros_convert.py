@@ -17,6 +17,7 @@ from std_msgs.msg import ColorRGBA, Float32MultiArray
 from visualization_msgs.msg import Marker, MarkerArray
 
 from humanoid_common import contract
+from humanoid_common.geometry import quat_to_matrix
 from lip_footstep_planner.terrain import HeightMap
 
 
@@ -41,12 +42,8 @@ def quaternion_matrix(q: np.ndarray) -> np.ndarray:
     norm = float(np.linalg.norm(q))
     if not 0.5 < norm < 1.5:
         raise ValueError(f"orientation quaternion has norm {norm:.3g}")
-    x, y, z, w = q / norm
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    x, y, z, w = q
+    return quat_to_matrix(np.array([w, x, y, z]))
 
 
 def yaw_of(q: np.ndarray) -> float:

@@ -26,10 +26,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from humanoid_common.geometry import fall_reason, projected_gravity
 from humanoid_common.robot import RobotConfig
 from mujoco_sim_bridge.config import SimConfig
 from mujoco_sim_bridge.harness import add_harness, engage_harness, harness_qpos, release_harness
-from mujoco_sim_bridge.safety import fall_reason, projected_gravity
 from mujoco_sim_bridge.terrain import Terrain, add_terrain_to_spec, generate_terrain
 
 FREE_NQ, FREE_NV = 7, 6  # the base's free joint in qpos / qvel

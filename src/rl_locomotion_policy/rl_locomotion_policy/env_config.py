@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from humanoid_common.geometry import FALL_MAX_TILT, FALL_MIN_BASE_HEIGHT
 from rl_locomotion_policy.rewards import RewardWeights
 
 
@@ -42,8 +43,8 @@ class EnvConfig:
     # terminations (Table III)
     max_base_speed: float = 10.0
     max_base_ang_speed: float = 5.0
-    max_tilt: float = 0.7  # |projected gravity x or y|
-    min_base_height: float = 0.3
+    max_tilt: float = FALL_MAX_TILT  # |projected gravity x or y|
+    min_base_height: float = FALL_MIN_BASE_HEIGHT
     init_joint_noise: float = 0.05  # rad, uniform at reset
     init_yaw_range: float = 3.141592653589793  # rad, initial base yaw in U[-r, r] (0: facing +x)
     seed: int = 0

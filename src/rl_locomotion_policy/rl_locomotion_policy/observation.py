@@ -19,6 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from humanoid_common.geometry import projected_gravity, rotate_inverse, wrap_angle, yaw_of
+
+__all__ = ["projected_gravity", "rotate_inverse", "wrap_angle", "yaw_of"]  # re-exported for the terms' users
+
 
 @dataclass
 class RobotState:
@@ -43,36 +47,6 @@ class StepCommand:
     steps_yaw: np.ndarray  # (B, 2) desired step headings, rad
     velocity: np.ndarray  # (B, 2) commanded planar velocity, world, m/s
     phase: np.ndarray  # (B,) gait phase phi in [0, 1)
-
-
-# --- quaternion helpers (w, x, y, z) -------------------------------------------------------
-
-
-def rotate_inverse(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
-    """R(q)^T v: a world vector in the body frame. quat (B, 4), vec (B, 3) or (B, K, 3)."""
-    w, xyz = quat[:, :1], quat[:, 1:]
-    if vec.ndim == 3:
-        w, xyz = w[:, None], xyz[:, None]
-    # v' = v - 2w (u x v) + 2 u x (u x v) with u = xyz (the conjugate rotation)
-    t = 2.0 * np.cross(xyz, vec)
-    return vec - w * t + np.cross(xyz, t)
-
-
-def yaw_of(quat: np.ndarray) -> np.ndarray:
-    """Heading (rotation about world z) of quaternions (..., 4)."""
-    w, x, y, z = quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3]
-    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
-def wrap_angle(angle: np.ndarray) -> np.ndarray:
-    return np.mod(angle + np.pi, 2.0 * np.pi) - np.pi
-
-
-def projected_gravity(quat: np.ndarray) -> np.ndarray:
-    """The unit gravity direction in the base frame (B, 3); (0, 0, -1) when upright."""
-    down = np.zeros((quat.shape[0], 3))
-    down[:, 2] = -1.0
-    return rotate_inverse(quat, down)
 
 
 # --- the terms ------------------------------------------------------------------------------

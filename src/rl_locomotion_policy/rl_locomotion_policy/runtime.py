@@ -14,9 +14,10 @@ from enum import Enum
 
 import numpy as np
 
+from humanoid_common.geometry import FALL_MAX_TILT, FALL_MIN_BASE_HEIGHT, fall_reason
 from humanoid_common.robot import RobotConfig
 from rl_locomotion_policy.export import LoadedPolicy
-from rl_locomotion_policy.observation import RobotState, StepCommand, build_observation, projected_gravity
+from rl_locomotion_policy.observation import RobotState, StepCommand, build_observation
 
 
 class Mode(Enum):
@@ -40,8 +41,8 @@ INPUTS = ("joint_states", "imu/data", "odom", "feet", "desired_steps", "gait_pha
 @dataclass(frozen=True)
 class SafetyLimits:
     max_input_age: float = 0.05  # s: older inputs trip to damping
-    max_tilt: float = 0.7  # |projected gravity x or y| (paper termination)
-    min_base_height: float = 0.3  # m above the ground (paper termination)
+    max_tilt: float = FALL_MAX_TILT  # |projected gravity x or y| (paper termination)
+    min_base_height: float = FALL_MIN_BASE_HEIGHT  # m above the ground (paper termination)
 
 
 @dataclass
@@ -95,12 +96,10 @@ class PolicyRuntime:
                 limit_ms = 1e3 * self.limits.max_input_age
                 return self._trip(f"stale input {name}: {1e3 * age:.0f} ms old (limit {limit_ms:.0f} ms)")
         state, command = inputs.state, inputs.command
-        gravity = projected_gravity(state.base_quat)[0]
         height = float(state.base_pos[0, 2] - (0.0 if state.ground_height is None else state.ground_height[0]))
-        if max(abs(gravity[0]), abs(gravity[1])) >= self.limits.max_tilt:
-            return self._trip(f"fall: tilt (projected gravity {gravity[0]:.2f}, {gravity[1]:.2f})")
-        if height < self.limits.min_base_height:
-            return self._trip(f"fall: base height {height:.2f} m < {self.limits.min_base_height} m")
+        fell = fall_reason(state.base_quat[0], height, self.limits.max_tilt, self.limits.min_base_height)
+        if fell:
+            return self._trip(f"fall: {fell}")
         if self.mode is Mode.STANDING:
             command = StepCommand(command.steps_pos, command.steps_yaw, np.zeros_like(command.velocity), command.phase)
         obs = build_observation(state, command, self.robot.q_ref)

@@ -1,0 +1,67 @@
+"""Quaternion helpers and the fall check, shared by every package (pure numpy).
+
+Quaternions are (w, x, y, z), rotating the body frame into the world (odom) frame, in
+arrays of shape (..., 4); ROS messages carry (x, y, z, w) and are converted at the edge.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# The paper's terminations (Table III), used as the fall check by the training
+# environment, the simulator, the policy node and the demo.
+FALL_MAX_TILT = 0.7  # |projected gravity x| or |y| at or above this is a fall
+FALL_MIN_BASE_HEIGHT = 0.3  # m, base height above the ground below this is a fall
+
+
+def rotate_inverse(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    """R(q)^T v: a world vector in the body frame. quat (B, 4), vec (B, 3) or (B, K, 3)."""
+    w, xyz = quat[..., :1], quat[..., 1:]
+    if vec.ndim == quat.ndim + 1:
+        w, xyz = w[..., None, :], xyz[..., None, :]
+    # v' = v - 2w (u x v) + 2 u x (u x v) with u = xyz (the conjugate rotation)
+    t = 2.0 * np.cross(xyz, vec)
+    return vec - w * t + np.cross(xyz, t)
+
+
+def yaw_of(quat: np.ndarray) -> np.ndarray:
+    """Heading (rotation about world z of the body x axis) of quaternions (..., 4), rad."""
+    w, x, y, z = quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3]
+    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def wrap_angle(angle: np.ndarray) -> np.ndarray:
+    """Angles into [-pi, pi)."""
+    return np.mod(angle + np.pi, 2.0 * np.pi) - np.pi
+
+
+def projected_gravity(quat: np.ndarray) -> np.ndarray:
+    """The unit gravity direction in the body frame, (..., 3); (0, 0, -1) when upright.
+
+    R^T (0, 0, -1) is minus the third row of R.
+    """
+    w, x, y, z = quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3]
+    return -np.stack([2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)], -1)
+
+
+def quat_to_matrix(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrix (3, 3) of a quaternion (4,), normalised first."""
+    w, x, y, z = np.asarray(quat, dtype=float) / np.linalg.norm(quat)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def fall_reason(
+    quat: np.ndarray, base_height: float, max_tilt: float = FALL_MAX_TILT,
+    min_base_height: float = FALL_MIN_BASE_HEIGHT,
+) -> str:
+    """'' when upright, else why the robot counts as fallen. quat (4,), base_height m."""
+    g = projected_gravity(np.asarray(quat, dtype=float))
+    if abs(g[0]) >= max_tilt or abs(g[1]) >= max_tilt:
+        return f"tilt (projected gravity x {g[0]:.2f}, y {g[1]:.2f})"
+    if base_height < min_base_height:
+        return f"base height {base_height:.3f} m < {min_base_height} m"
+    return ""
