@@ -6,37 +6,21 @@ import time
 from pathlib import Path
 
 import pytest
-import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from humanoid_common.robot import load_robot_config
 from humanoid_common.ros_io import make_publisher, make_subscription
-from humanoid_common.testing import free_udp_ports
-from motor_bridge.motor_map import read_parameters
+from motor_bridge.testing import private_motor_config
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
 
-def private_config(tmp_path: Path) -> Path:
-    """config/motor_bridge.yaml with this test's own ports (tests may run side by side)."""
-    params = read_parameters()
-    ports = free_udp_ports(2 * len(params["buses"]))
-    for k, bus in enumerate(params["buses"].values()):
-        bus["channel"] = f"{ports[2 * k]}:{ports[2 * k + 1]}"
-    params["enable_ramp_time"] = 0.3
-    # This machine is shared (2 cores, load ~6): a starved emulator must not fault the bridge
-    # mid-test; the fault on a silent motor is covered by test_state_machine in simulated time.
-    params["motor_timeout"] = 0.5
-    path = tmp_path / "motor_bridge.yaml"
-    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}), encoding="utf-8")
-    return path
-
 
 def test_joint_states_flow_and_target_timeout_damps(start_node, probe, tmp_path: Path) -> None:
-    config = private_config(tmp_path)
+    config = private_motor_config(tmp_path)
     ros_args = ["--params-file", str(config), "-p", f"config_file:={config}"]
     emulator = start_node("motor_bridge", "motor_emulator", ros_args=ros_args)
     bridge = start_node("motor_bridge", "motor_bridge", ros_args=ros_args)

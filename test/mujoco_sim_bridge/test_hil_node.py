@@ -14,7 +14,6 @@ import time
 from pathlib import Path
 
 import pytest
-import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -24,9 +23,9 @@ from humanoid_common.graph import load_graph
 from humanoid_common.paths import config_dir
 from humanoid_common.robot import load_robot_config
 from humanoid_common.ros_io import make_publisher, make_subscription
-from humanoid_common.testing import NodeProcess, free_udp_ports, next_domain_id
+from humanoid_common.testing import NodeProcess, next_domain_id
 from humanoid_common.walk_demo import EXIT_OK
-from motor_bridge.motor_map import read_parameters
+from motor_bridge.testing import private_motor_config
 
 COMMITTED_POLICY = Path(__file__).resolve().parents[2] / "src/rl_locomotion_policy/policies/walk/policy.pt"
 WALK_POLICY = Path(os.environ.get("WALK_TEST_POLICY", str(COMMITTED_POLICY)))
@@ -36,27 +35,11 @@ KNEE_OFFSET = 0.4  # rad more bent: lifts the harnessed robot's right foot (~6 c
 
 
 
-def private_motor_config(tmp_path: Path) -> Path:
-    """config/motor_bridge.yaml on this test's own ports, a short ramp and lenient timeouts (loaded machine)."""
-    params = read_parameters()
-    ports = free_udp_ports(2 * len(params["buses"]))
-    for k, bus in enumerate(params["buses"].values()):
-        bus["channel"] = f"{ports[2 * k]}:{ports[2 * k + 1]}"
-    params["enable_ramp_time"] = 0.3
-    # 2 loaded cores: a starved sim thread must not fault the bridge mid-test (the silent-motor
-    # fault is covered in simulated time by test_state_machine)
-    params["motor_timeout"] = 0.5
-    # ... nor a starved test process (publishing at 100 Hz) damp it before the knee moved
-    params["target_timeout"] = 0.3
-    path = tmp_path / "motor_bridge.yaml"
-    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}), encoding="utf-8")
-    return path
-
 
 @pytest.mark.ros
 @pytest.mark.slow
 def test_motor_bridge_drives_the_simulated_robot_through_emulated_motors(start_node, probe, tmp_path: Path) -> None:
-    config = private_motor_config(tmp_path)
+    config = private_motor_config(tmp_path, target_timeout=0.3)  # a starved test publisher must not damp it
     sim = start_node("mujoco_sim_bridge", "sim_bridge", ros_args=[
         "--params-file", str(config_dir() / "mujoco_sim_bridge.yaml"),
         "-p", "actuation:=can_emulator", "-p", f"motor_config_file:={config}"])
@@ -148,7 +131,7 @@ def test_ten_second_walk_through_the_can_path(tmp_path: Path) -> None:
     from humanoid_common.demo_report import metrics
     from humanoid_common.walk_demo import drive, parse_segments, wait_for_graph
 
-    config = private_motor_config(tmp_path)
+    config = private_motor_config(tmp_path, target_timeout=0.3)  # a starved test publisher must not damp it
     graph = load_graph(bridge="can", overrides={
         # autostart none (as graph_demo.yaml): stand and walk are requested once the motors are active
         "policy": {"policy_path": str(WALK_POLICY), "autostart": "none"}, "motor_bridge": {"config_file": str(config)},
