@@ -9,7 +9,8 @@ matched and data flows, asks the policy to stand, then drives cmd_vel through th
 on simulated time while watching ground_truth/odom for a fall. Stops everything with
 SIGINT, then writes DIR/report.md and PNG plots (humanoid_common.demo_report).
 
-Exit status: 0 walked the script; 1 the robot fell or the policy went to damping;
+Exit status: 0 walked the script; 1 the robot fell, the policy went to damping, or the robot
+walked less than half the commanded distance;
 2 bad arguments or the graph failed (a node died, the clock stopped); 3 no policy loaded.
 """
 
@@ -36,6 +37,7 @@ EXIT_OK, EXIT_FELL, EXIT_GRAPH, EXIT_NO_POLICY = 0, 1, 2, 3
 COMMAND_PERIOD = 0.05  # s of sim time between cmd_vel messages (the nodes' cmd_timeout is 0.5 s)
 STALL_TIMEOUT = 20.0  # wall s without sim time advancing: the graph is stuck
 STARTUP_TIMEOUT = 90.0  # wall s for discovery, policy load (torch import) and first data
+MIN_TRACKING_SHARE = 0.5  # walked / commanded distance below which the script was not walked
 NO_POLICY_HINT = ("No trained walking policy is committed yet (src/rl_locomotion_policy/policies/walk/policy.pt): "
                   "export a checkpoint (python -m rl_locomotion_policy.export runs/<run>/model_<it>.pt --out DIR) "
                   "and pass --set policy.policy_path=DIR/policy.pt")
@@ -190,10 +192,24 @@ def drive(mon: DemoMonitor, launcher: subprocess.Popen, segments: tuple[Segment,
             return Outcome(EXIT_FELL, f"the policy went to damping at {now - t0:.2f} s: {last_policy_event(mon)}", t0)
         if now - t0 >= total:
             mon.send_command(0.0, 0.0)
-            return Outcome(EXIT_OK, f"walked the {total:.0f} s script without a fall", t0)
+            return judge_tracking(mon, total, t0)
         if now >= next_cmd:
             next_cmd = now + COMMAND_PERIOD
             mon.send_command(*command_at(segments, now - t0))
+
+
+def judge_tracking(mon: DemoMonitor, total: float, t0: float) -> Outcome:
+    """No fall: did the robot also go where it was told? Standing still through a walking
+    script is not a walk (exit 1), so a policy that only balances cannot pass the demo."""
+    from humanoid_common.demo_report import metrics
+
+    m = metrics(mon.rec, t0)
+    walked, commanded = m.get("distance_walked", 0.0), m.get("distance_commanded", 0.0)
+    if commanded > 1.0 and walked < MIN_TRACKING_SHARE * commanded:
+        return Outcome(EXIT_FELL, f"no fall in the {total:.0f} s script, but the robot did not follow the command: "
+                                  f"{walked:.2f} m walked of {commanded:.2f} m commanded", t0)
+    return Outcome(EXIT_OK, f"walked the {total:.0f} s script without a fall ({walked:.2f} m of {commanded:.2f} m "
+                            "commanded)", t0)
 
 
 def command_at(segments: tuple[Segment, ...], t: float) -> tuple[float, float]:
