@@ -131,9 +131,16 @@ class TeleopLoop:
         return True
 
     def stop_robot(self) -> None:
-        """Zero command on the way out, so the robot does not keep walking without us."""
+        """Zero command on the way out, so the robot does not keep walking without us.
+
+        The process exits right after: wait (briefly) until the reliable subscribers have
+        acknowledged it, or the last message can die with the process unsent.
+        """
+        from rclpy.duration import Duration
+
         self.state = teleop_keys.apply_key(self.state, "k").state
         self.publish()
+        self.publisher.wait_for_all_acked(Duration(seconds=1.0))
 
     def close(self) -> None:
         self.executor.shutdown()
