@@ -27,7 +27,7 @@ from rl_locomotion_policy import messages
 from rl_locomotion_policy.contract import PolicyContractError
 from rl_locomotion_policy.export import load_policy
 from rl_locomotion_policy.observation import RobotState, StepCommand
-from rl_locomotion_policy.runtime import Inputs, Mode, PolicyRuntime, SafetyLimits
+from rl_locomotion_policy.runtime import INPUTS, Inputs, Mode, PolicyRuntime, SafetyLimits
 
 DEFAULT_POLICY = Path(__file__).resolve().parents[1] / "policies" / "walk" / "policy.pt"
 
@@ -67,7 +67,7 @@ class PolicyNode(Node):
         self._last_warn = 0.0
         self.pub_targets = ros_io.make_publisher(self, "joint_targets")
         self.pub_gated_cmd = self.create_publisher(Twist, "policy/cmd_vel", ros_io.topic_qos("cmd_vel"))
-        for topic in ("joint_states", "imu/data", "odom", "feet", "desired_steps", "gait_phase", "cmd_vel"):
+        for topic in (*INPUTS, "cmd_vel"):
             ros_io.make_subscription(self, topic, lambda msg, t=topic: self._on_message(t, msg))
         for name in ("stand", "walk", "damp", "reset"):
             self.create_service(Trigger, f"policy/{name}", lambda req, res, n=name: self._on_request(n, res))
@@ -145,8 +145,7 @@ class PolicyNode(Node):
         return messages.planar_command(msg, float(self.get_parameter("max_speed").value))
 
     def _assemble(self) -> None:
-        if not all(k in self._latest for k in ("joint_states", "imu/data", "odom", "feet", "desired_steps",
-                                               "gait_phase")):
+        if not all(k in self._latest for k in INPUTS):
             return
         (q, qd), gyro = self._latest["joint_states"], self._latest["imu/data"]
         pos, quat, vel = self._latest["odom"]
