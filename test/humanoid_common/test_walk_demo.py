@@ -73,7 +73,11 @@ class LoopRun:
 
 
 def _start_graph(policy: Path, domain: int, log_dir: Path) -> dict[str, NodeProcess]:
-    graph = load_graph(config_dir() / "graph_demo.yaml", overrides={"policy": {"policy_path": str(policy)}})
+    # A starved policy process (2 loaded cores) must not make lockstep carry on by itself in
+    # the middle of the data-flow check: the carry-on after lockstep_timeout is the dead-policy
+    # path, which the kill test exercises; 2 s instead of 0.5 s of wall time keeps the two apart.
+    graph = load_graph(config_dir() / "graph_demo.yaml", overrides={
+        "policy": {"policy_path": str(policy)}, "sim_bridge": {"lockstep_timeout": 2.0}})
     return {n.name: NodeProcess(n.package, n.executable, domain, log_dir, args=n.ros_args(graph.namespace,
                                                                                           graph.use_sim_time))
             for n in graph.nodes}
