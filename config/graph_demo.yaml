@@ -3,7 +3,9 @@
 # list matches graph.yaml; only the `parameters:` below differ.
 #   sim_bridge       timing_mode lockstep: one joint_targets message advances one policy
 #                    period, so the loop runs as fast as the slowest node allows and never
-#                    drops behind real time on a loaded machine.
+#                    drops behind real time on a loaded machine. lockstep_timeout 2 s
+#                    (default 0.5 s): a policy starved for half a second on 2 loaded cores
+#                    is slow, not dead; a dead one is noticed 2 s of wall time later.
 #   footstep_planner trigger odom: one plan per estimator odom (the lockstep chain
 #                    sim -> estimator -> planner -> policy -> sim).
 #   policy           autostart none: the driver requests policy/stand once every input is
@@ -20,7 +22,7 @@ nodes:
     params: [mujoco_sim_bridge.yaml]
     bridge: sim
     use_sim_time: false  # the clock source runs on wall time (see graph.yaml)
-    parameters: {timing_mode: lockstep}
+    parameters: {timing_mode: lockstep, lockstep_timeout: 2.0}
   # bridge can: hardware in the loop in simulation. The simulator hosts emulated motor
   # controllers on the emulator side of motor_bridge.yaml's buses (udp_loopback only: it
   # refuses a real bus) and applies their torques; motor_bridge owns joint_targets,

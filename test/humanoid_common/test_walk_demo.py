@@ -37,7 +37,7 @@ def test_demo_graph_has_the_default_graphs_nodes_and_lockstep_parameters() -> No
             [(n.name, n.package, n.executable, n.remaps) for n in demo.nodes]
         assert default.use_sim_time == demo.use_sim_time == (bridge == "sim")
     nodes = {n.name: n for n in load_graph(config_dir() / "graph_demo.yaml").nodes}
-    assert nodes["sim_bridge"].parameters == {"timing_mode": "lockstep"}
+    assert nodes["sim_bridge"].parameters == {"timing_mode": "lockstep", "lockstep_timeout": 2.0}
     assert nodes["footstep_planner"].parameters == {"trigger": "odom"}
     assert nodes["policy"].parameters == {"autostart": "none", "trigger": "gait_phase"}
     # the clock source must not wait for its own /clock
@@ -73,11 +73,9 @@ class LoopRun:
 
 
 def _start_graph(policy: Path, domain: int, log_dir: Path) -> dict[str, NodeProcess]:
-    # A starved policy process (2 loaded cores) must not make lockstep carry on by itself in
-    # the middle of the data-flow check: the carry-on after lockstep_timeout is the dead-policy
-    # path, which the kill test exercises; 2 s instead of 0.5 s of wall time keeps the two apart.
-    graph = load_graph(config_dir() / "graph_demo.yaml", overrides={
-        "policy": {"policy_path": str(policy)}, "sim_bridge": {"lockstep_timeout": 2.0}})
+    # graph_demo.yaml's lockstep_timeout (2 s) keeps a starved policy process (2 loaded cores)
+    # apart from a dead one, whose carry-on the kill test exercises.
+    graph = load_graph(config_dir() / "graph_demo.yaml", overrides={"policy": {"policy_path": str(policy)}})
     return {n.name: NodeProcess(n.package, n.executable, domain, log_dir, args=n.ros_args(graph.namespace,
                                                                                           graph.use_sim_time))
             for n in graph.nodes}

@@ -49,7 +49,13 @@ def test_lockstep_node_advances_one_period_per_target_and_damps_when_targets_sto
     def send_target() -> None:
         targets.publish(JointState(name=list(ROBOT.joint_names), position=ROBOT.q_ref.tolist()))
 
-    # Before the first target the node may be carrying on (lockstep timeout during discovery);
+    # Before the first target the held robot advances one period per lockstep timeout (1 s),
+    # not one per 10 ms tick: in 2.5 s of wall time at most 3 periods (a tick-paced
+    # carry-on would give over 1 s of sim time).
+    probe.spin_until(lambda: bool(clocks), 10.0, "a first clock")
+    first = ros_io.stamp_to_sec(clocks[-1].clock)
+    probe.spin_for(2.5)
+    assert ros_io.stamp_to_sec(clocks[-1].clock) - first <= 0.03 + 1e-6, "held: sim time ran ahead"
     # the first valid target releases the harness at sim time t0 and advances to t0 + 0.01.
     send_target()
     probe.spin_until(lambda: "running" in _states(diagnostics), 10.0, "diagnostics: running")

@@ -26,6 +26,9 @@ from humanoid_common.geometry import FALL_MAX_TILT, FALL_MIN_BASE_HEIGHT, projec
 # The paper's termination limits, as the policy's and the simulator's fall checks.
 FALL_HEIGHT = FALL_MIN_BASE_HEIGHT
 FALL_TILT = FALL_MAX_TILT
+# reader queue of every recorded topic: a loaded monitor falls behind the lockstep loop for
+# a moment without losing targets or states (the contract keeps the newest 1)
+RECORD_DEPTH = 200
 
 
 @dataclass
@@ -86,7 +89,8 @@ class DemoMonitor:
             "ground_truth/feet": self._on_feet, "diagnostics": self._on_diag, "joint_targets": self._on_targets,
         }
         for topic, handler in handlers.items():
-            ros_io.make_subscription(self.node, topic, lambda msg, t=topic, h=handler: self._count(t, h, msg))
+            ros_io.make_subscription(self.node, topic, lambda msg, t=topic, h=handler: self._count(t, h, msg),
+                                     depth=RECORD_DEPTH)
         self._clients = {name: self.node.create_client(Trigger, f"policy/{name}") for name in ("stand", "walk")}
 
     # --- spinning -------------------------------------------------------------------------

@@ -58,9 +58,17 @@ def make_publisher(node: Node, name: str) -> Any:
     return node.create_publisher(topic_type(name), name, topic_qos(name))
 
 
-def make_subscription(node: Node, name: str, callback: Any, raw: bool = False) -> Any:
-    """A subscription for a contract topic, with the contract's type and QoS."""
-    return node.create_subscription(topic_type(name), name, callback, topic_qos(name), raw=raw)
+def make_subscription(node: Node, name: str, callback: Any, raw: bool = False, depth: int | None = None) -> Any:
+    """A subscription for a contract topic, with the contract's type and QoS.
+
+    depth: a deeper reader queue than the contract's (recorders and test probes, which must
+    not lose messages when their process falls behind; a control node wants the newest).
+    """
+    qos = topic_qos(name)
+    if depth is not None:
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=qos.reliability,
+                         durability=qos.durability)
+    return node.create_subscription(topic_type(name), name, callback, qos, raw=raw)
 
 
 def stamp_to_sec(stamp: Any) -> float:

@@ -9,6 +9,8 @@ Timing modes (parameter timing_mode):
             the sensors are published at its end; when no message comes for
             lockstep_timeout wall seconds the simulation carries on one period per timer
             tick (the watchdog puts it into damping), so a dead policy never freezes it.
+            While the robot is held (no target yet) it advances one period per
+            lockstep_timeout, so the graph can start however slow the machine is.
 
 Actuation (parameter actuation):
   internal_pd   the MJCF's actuators run the joint PD from joint_targets (the default).
@@ -170,8 +172,14 @@ class SimBridgeNode(Node):
 
     def _lockstep_watch(self) -> None:
         # no joint_targets for lockstep_timeout: carry on at one period per tick (about real time)
-        if time.monotonic() - self._last_target_wall >= self.cfg.lockstep_timeout:
-            self.advance(self.sim.steps_per_policy)
+        if time.monotonic() - self._last_target_wall < self.cfg.lockstep_timeout:
+            return
+        if self.sim.state is SimState.HELD:
+            # Nobody drives the robot yet: one period per timeout, not per tick. At real-time
+            # pace a loaded machine lets /clock run ahead of the estimator -> planner chain,
+            # and the policy's first tick would find its inputs stale (50 ms) and trip.
+            self._last_target_wall = time.monotonic()
+        self.advance(self.sim.steps_per_policy)
 
     def run_fast(self, executor: SingleThreadedExecutor, duration: float | None = None) -> None:
         """As fast as possible, for duration wall seconds or until shutdown.
