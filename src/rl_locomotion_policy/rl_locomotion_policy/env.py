@@ -171,9 +171,13 @@ class StepTrackingEnv:
 
     def _sample_commands(self, rows: np.ndarray) -> None:
         cfg, n = self.config, len(rows)
-        if cfg.command_sampling == "polar":
+        if cfg.command_sampling in ("polar", "heading"):
             speed = self.rng.uniform(0.0, cfg.max_command, n)
-            angle = self.rng.uniform(-np.pi, np.pi, n)
+            if cfg.command_sampling == "polar":
+                angle = self.rng.uniform(-np.pi, np.pi, n)
+            else:
+                quat = self.qpos[rows, 3:7]
+                angle = yaw_of(quat) + self.rng.uniform(-cfg.max_command_turn, cfg.max_command_turn, n)
             cmd = speed[:, None] * np.stack([np.cos(angle), np.sin(angle)], -1)
         else:
             cmd = self.rng.uniform(-cfg.max_command, cfg.max_command, (n, 2))

@@ -35,7 +35,11 @@ class EnvConfig:
     episode_length_s: float = 10.0
     command_resample_s: float = 5.0
     max_command: float = 2.0  # commands in U[-2, 2]^2 m/s (Table I)
-    command_sampling: str = "box"  # "box": U[-m, m]^2 as the paper; "polar": uniform speed and direction
+    # "box": U[-m, m]^2 as the paper; "polar": uniform speed and direction; "heading": uniform
+    # speed, direction within max_command_turn of the robot's yaw (our curriculum: with random
+    # initial yaw the heading reward exp(-|error| / 0.25) gives almost no signal past 1 rad)
+    command_sampling: str = "box"
+    max_command_turn: float = 3.141592653589793  # rad, "heading" sampling only
     zero_command_fraction: float = 0.1
     action_scale: float = 1.0  # q_des = q_ref + action_scale * a (the paper: q_ref + a)
     action_clip: float = 1.5  # |a| bound, rad of residual

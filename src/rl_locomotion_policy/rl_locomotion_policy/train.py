@@ -50,6 +50,16 @@ def seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
+def set_action_std(runner: object, std: float) -> None:
+    """Reset the actor's exploration noise (a resumed run whose std had collapsed)."""
+    distribution = runner.alg.get_policy().distribution  # type: ignore[attr-defined]
+    with torch.no_grad():
+        if hasattr(distribution, "std_param"):
+            distribution.std_param.fill_(std)
+        else:
+            distribution.log_std_param.fill_(float(np.log(std)))
+
+
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--iterations", type=int, default=1500)
@@ -63,6 +73,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--mini-batches", type=int, default=4)
     p.add_argument("--init-std", type=float, default=1.0, help="initial action noise std (paper: 1.0)")
     p.add_argument("--threads", type=int, default=2, help="MuJoCo rollout threads")
+    p.add_argument("--max-command", type=float, default=2.0, help="command speed bound, m/s (paper: 2)")
+    p.add_argument("--command-sampling", choices=("box", "polar", "heading"), default="box",
+                   help="box: U[-m, m]^2 (paper); heading: direction near the robot's yaw (curriculum)")
+    p.add_argument("--max-command-turn", type=float, default=3.141592653589793,
+                   help="rad: with heading sampling, how far the command direction may be from the yaw")
+    p.add_argument("--action-std", type=float, default=None,
+                   help="set the action noise std after loading --resume (to explore again)")
     return p.parse_args(argv)
 
 
@@ -73,7 +90,8 @@ def main(argv: list[str] | None = None) -> int:
     from rsl_rl.runners import OnPolicyRunner
 
     env_cfg = replace(EnvConfig(), num_envs=args.num_envs, seed=args.seed, physics_dt=args.physics_dt,
-                      nthread=args.threads)
+                      nthread=args.threads, max_command=args.max_command, command_sampling=args.command_sampling,
+                      max_command_turn=args.max_command_turn)
     env = StepTrackingEnv(env_cfg)
     cfg = ppo_runner_config(args.run_dir.name, args.save_interval, args.epochs, args.mini_batches, args.init_std)
     args.run_dir.mkdir(parents=True, exist_ok=True)
@@ -92,6 +110,8 @@ def main(argv: list[str] | None = None) -> int:
         except (RuntimeError, KeyError, EOFError, pickle.UnpicklingError) as err:
             print(f"train: checkpoint {args.resume} is corrupt or incompatible: {err}", file=sys.stderr)
             return 2
+    if args.action_std is not None:
+        set_action_std(runner, args.action_std)
     start = time.time()
     runner.learn(num_learning_iterations=args.iterations, init_at_random_ep_len=args.resume is None)
     record["wall_time_s"] = time.time() - start

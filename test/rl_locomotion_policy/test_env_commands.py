@@ -1,0 +1,39 @@
+"""Command sampling of the training environment: the paper's box and our heading curriculum."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from humanoid_common.geometry import wrap_angle, yaw_of
+from humanoid_common.robot import load_robot_config
+from rl_locomotion_policy.env import StepTrackingEnv
+from rl_locomotion_policy.env_config import EnvConfig
+
+ROBOT = load_robot_config()
+
+
+def _env(**changes: object) -> StepTrackingEnv:
+    cfg = replace(EnvConfig(), num_envs=256, nthread=1, randomization=None, zero_command_fraction=0.0, **changes)
+    return StepTrackingEnv(cfg, ROBOT)
+
+
+def test_heading_sampling_keeps_the_direction_near_each_robots_yaw() -> None:
+    env = _env(command_sampling="heading", max_command=1.0, max_command_turn=0.4, seed=5)
+    yaw = yaw_of(env.qpos[:, 3:7])
+    assert np.ptp(yaw) > 4.0  # random initial yaw: the test would pass trivially facing +x
+    speed = np.linalg.norm(env.command, axis=1)
+    off = wrap_angle(np.arctan2(env.command[:, 1], env.command[:, 0]) - yaw)
+    assert speed.max() <= 1.0 and speed.min() >= 0.0 and np.median(speed) > 0.3
+    assert np.abs(off).max() <= 0.4 + 1e-9 and np.abs(off).max() > 0.3  # the whole band is used
+    env.close()
+
+
+def test_box_sampling_is_the_papers_square_independent_of_yaw() -> None:
+    env = _env(seed=5)
+    assert np.abs(env.command).max() <= 2.0 and np.abs(env.command).max() > 1.9
+    yaw = yaw_of(env.qpos[:, 3:7])
+    off = wrap_angle(np.arctan2(env.command[:, 1], env.command[:, 0]) - yaw)
+    assert np.abs(off).max() > 2.5  # commands point anywhere relative to the robot
+    env.close()
