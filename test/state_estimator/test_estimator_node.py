@@ -15,7 +15,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from humanoid_common import contract
 from humanoid_common.paths import config_file
 from humanoid_common.robot import load_robot_config
-from humanoid_common.ros_io import make_publisher, make_subscription
+from humanoid_common.ros_io import make_publisher, make_subscription, stamp_to_sec
 
 ROBOT = load_robot_config()
 
@@ -47,7 +47,8 @@ class Feeder:
             self.joints.publish(missing)
         phase = ((time.monotonic() - self.t0) / (2 * ROBOT.step_duration)) % 1.0
         fields = dict.fromkeys(contract.GAIT_PHASE_FIELDS, 0.0)
-        fields.update(phase=phase, step_duration=ROBOT.step_duration, right_stance=1.0, left_stance=1.0)
+        fields.update(stamp=stamp_to_sec(self._stamp()), phase=phase, step_duration=ROBOT.step_duration,
+                      right_stance=1.0, left_stance=1.0)
         gait = Float64MultiArray(data=contract.encode_gait_phase(fields))
         gait.layout.dim = [MultiArrayDimension(label=contract.GAIT_PHASE_LABEL, size=len(fields), stride=len(fields))]
         self.gait.publish(gait)

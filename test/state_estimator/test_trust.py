@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 
 from state_estimator.kalman import noise_scale
-from state_estimator.trust import extrapolate_phase, foot_trust, kinematic_contact, stance_progress, trust_ramp
+from state_estimator.trust import (
+    extrapolate_phase,
+    foot_trust,
+    kinematic_contact,
+    schedule_trust,
+    stance_progress,
+    trust_ramp,
+)
 
 
 @pytest.mark.parametrize(
@@ -59,3 +66,24 @@ def test_phase_extrapolation_is_bounded() -> None:
     assert extrapolate_phase(0.98, 0.035, 0.35, 0.05) == pytest.approx(0.03)  # wraps
     assert extrapolate_phase(0.1, 1.0, 0.35, 0.05) == pytest.approx(0.1 + 0.05 / 0.7)  # clipped
     assert extrapolate_phase(0.1, -1.0, 0.35, 0.05) == pytest.approx(0.1)
+
+
+def _gait(stamp: float, phase: float, right: float = 1.0, left: float = 0.0) -> dict[str, float]:
+    return {"stamp": stamp, "phase": phase, "step_duration": 0.35, "right_stance": right, "left_stance": left}
+
+
+def test_schedule_trust_advances_the_phase_by_message_stamps() -> None:
+    # right stance, phase 0.0 stamped at 10.0 s; an IMU sample 0.035 s later sits at phase
+    # 0.05, stance progress 0.1: half way up the 0.2 ramp. Receive times play no part.
+    trust = schedule_trust(_gait(10.0, 0.0), 10.035, 0.2, 0.05, 0.2, 0.35)
+    np.testing.assert_allclose(trust, [0.5, 0.0])
+    # mid-stance at the stamp itself: fully trusted
+    np.testing.assert_allclose(schedule_trust(_gait(10.0, 0.25), 10.0, 0.2, 0.05, 0.2, 0.35), [1.0, 0.0])
+    # an IMU stamp before the planner's (planner clock ahead): no extrapolation backwards
+    np.testing.assert_allclose(schedule_trust(_gait(10.0, 0.0), 9.99, 0.2, 0.05, 0.2, 0.35), [0.0, 0.0])
+
+
+def test_schedule_trust_is_none_without_a_recent_gait_phase() -> None:
+    assert schedule_trust(None, 1.0, 0.2, 0.05, 0.2, 0.35) is None
+    assert schedule_trust(_gait(10.0, 0.25), 10.21, 0.2, 0.05, 0.2, 0.35) is None
+    assert schedule_trust(_gait(10.0, 0.25), 10.19, 0.2, 0.05, 0.2, 0.35) is not None

@@ -14,8 +14,10 @@ Frames and conventions (humanoid_common.contract):
 - feet: geometry_msgs/PoseArray in odom, [right, left] sole poses: position = the filter's
   foot states, orientation = the sole's heading only (yaw quaternion).
 - Base height above the stance foot = odom z - the trusted foot's z (in diagnostics too).
-- Without gait_phase (or older than gait_phase_timeout) both feet are trusted: the robot is
-  assumed standing. A walking robot must run the planner.
+- Without gait_phase (or its stamp more than gait_phase_timeout before the IMU sample's) both
+  feet are trusted: the robot is assumed standing. A walking robot must run the planner. The
+  phase is advanced from the planner's stamp to each IMU stamp (message times only), so a
+  replayed bag gives the odometry it recorded.
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ from state_estimator.estimator import BaseStateEstimator, Estimate, EstimatorCon
 from state_estimator.inputs import RejectCounter, imu_problem, stamp_problem
 from state_estimator.kalman import KalmanConfig, kalman_config_from_dict
 from state_estimator.kinematics import LegKinematics, quat_to_matrix
-from state_estimator.trust import BOTH_TRUSTED, extrapolate_phase, foot_trust
+from state_estimator.trust import BOTH_TRUSTED, schedule_trust
 
 NODE_PARAMETERS: dict[str, float] = {
     "imu_timeout": 0.05,
@@ -134,7 +136,7 @@ class StateEstimatorNode(Node):
         self._last_imu_rx: float | None = None
         self._last_joint_stamp: float | None = None
         self._joints: tuple[float, np.ndarray, np.ndarray] | None = None  # stamp, q, qd
-        self._gait: tuple[float, dict[str, float]] | None = None  # receive time, fields
+        self._gait: dict[str, float] | None = None  # latest gait_phase fields
         self._gait_source = "none (both feet trusted)"
         self._last: Estimate | None = None
         self._last_repair_report = -math.inf  # s, node clock
@@ -190,16 +192,15 @@ class StateEstimatorNode(Node):
             self.state = state
             self._diag.report(level, message, state=state, rejected=self.rejects.total)
 
-    def _trust(self, now: float) -> np.ndarray:
+    def _trust(self, imu_stamp: float) -> np.ndarray:
         """Schedule trust from the latest gait phase, or both feet (standing fallback)."""
-        if self._gait is None or now - self._gait[0] > self._p["gait_phase_timeout"]:
+        trust = schedule_trust(self._gait, imu_stamp, self._p["gait_phase_timeout"],
+                               self._p["gait_phase_max_extrapolation"], self._p["trust_window"], self._step_duration)
+        if trust is None:
             self._gait_source = "none (both feet trusted)"
             return BOTH_TRUSTED.copy()
-        rx, fields = self._gait
-        step = fields["step_duration"] if fields["step_duration"] > 0.0 else self._step_duration
-        phase = extrapolate_phase(fields["phase"], now - rx, step, self._p["gait_phase_max_extrapolation"])
         self._gait_source = "gait_phase"
-        return foot_trust(phase, fields["right_stance"] > 0.5, fields["left_stance"] > 0.5, self._p["trust_window"])
+        return trust
 
     # --- callbacks -------------------------------------------------------------------------
     def _on_joints(self, msg: Any) -> None:
@@ -227,7 +228,7 @@ class StateEstimatorNode(Node):
         if not all(math.isfinite(v) for v in fields.values()):
             self._reject("gait_phase", "non_finite")
             return
-        self._gait = (self._now(), fields)
+        self._gait = fields
 
     def _on_imu(self, msg: Any) -> None:
         now, stamp = self._now(), stamp_to_sec(msg.header.stamp)
@@ -255,7 +256,7 @@ class StateEstimatorNode(Node):
         _, q, qd = self._joints  # type: ignore[misc]
         try:
             est = self._estimator.update(dt or 0.0, np.array(quat), np.array(gyro), np.array(accel), q, qd,
-                                         self._trust(now))
+                                         self._trust(stamp_to_sec(msg.header.stamp)))
         except ValueError as err:
             self._reject("estimator", "bad_input", str(err))
             return

@@ -62,3 +62,18 @@ def extrapolate_phase(phase: float, elapsed: float, step_duration: float, max_el
     with elapsed clipped to [0, max_elapsed] so a late planner cannot run the clock away."""
     elapsed = min(max(elapsed, 0.0), max_elapsed)
     return (phase + elapsed / (2.0 * step_duration)) % 1.0
+
+
+def schedule_trust(gait: dict[str, float] | None, imu_stamp: float, timeout: float, max_extrapolation: float,
+                   window: float, default_step: float) -> np.ndarray | None:
+    """Trust (2,) at an IMU sample from the latest gait phase message's fields, or None when
+    there is none or it is older than `timeout` (the caller trusts both feet then).
+
+    The phase is advanced from the planner's stamp to the IMU stamp (message times, not
+    receive times), so the same messages give the same trust live and replayed from a bag.
+    """
+    if gait is None or imu_stamp - gait["stamp"] > timeout:
+        return None
+    step = gait["step_duration"] if gait["step_duration"] > 0.0 else default_step
+    phase = extrapolate_phase(gait["phase"], imu_stamp - gait["stamp"], step, max_extrapolation)
+    return foot_trust(phase, gait["right_stance"] > 0.5, gait["left_stance"] > 0.5, window)
