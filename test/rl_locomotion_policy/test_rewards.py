@@ -34,6 +34,9 @@ def test_task_terms_by_hand() -> None:
     assert R.base_height(r)[0] == pytest.approx(np.exp(-(0.1**2) / 0.25))
     assert R.base_heading(r)[0] == pytest.approx(np.exp(-0.5 / 0.25))
     assert R.velocity_tracking(r)[0] == pytest.approx(np.exp(-((0.5 / 2.0) ** 2) / 0.25))
+    r.velocity_sigma = 0.05  # the CPU-budget option sharpens r_vt alone
+    assert R.velocity_tracking(r)[0] == pytest.approx(np.exp(-((0.5 / 2.0) ** 2) / 0.05))
+    assert R.base_height(r)[0] == pytest.approx(np.exp(-(0.1**2) / 0.25))
     # right foot on its step (distance 0), left foot 0.25 m off: 0.8 * (1 - e^-1)
     assert R.contact_schedule(r)[0] == pytest.approx(0.8 * (1.0 - np.exp(-1.0)))
     r_swing = _inputs(contacts=np.array([[True, False]]))

@@ -302,6 +302,7 @@ class StepTrackingEnv:
             hip_indices=self.hip_indices, actions=cfg.action_scale * self.actions,
             last_actions=cfg.action_scale * self.last_actions,
             last_last_actions=cfg.action_scale * self.last_last_actions, dt=cfg.policy_dt, terminated=terminated,
+            velocity_sigma=cfg.velocity_sigma,
         )
         reward, terms = compute_rewards(inputs, cfg.rewards)
         reward[bad] = 0.0

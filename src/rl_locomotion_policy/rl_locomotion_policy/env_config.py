@@ -40,6 +40,7 @@ class EnvConfig:
     # initial yaw the heading reward exp(-|error| / 0.25) gives almost no signal past 1 rad)
     command_sampling: str = "box"
     max_command_turn: float = 3.141592653589793  # rad, "heading" sampling only
+    velocity_sigma: float = 0.25  # sigma of r_vt (paper 0.25; see rewards.RewardInputs)
     zero_command_fraction: float = 0.1
     action_scale: float = 1.0  # q_des = q_ref + action_scale * a (the paper: q_ref + a)
     action_clip: float = 1.5  # |a| bound, rad of residual

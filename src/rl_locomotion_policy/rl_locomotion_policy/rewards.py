@@ -38,6 +38,10 @@ class RewardInputs:
     dt: float  # policy period, s
     terminated: np.ndarray  # (B,) bool
     sigma: float = 0.25
+    # r_vt's own sigma (paper: the common 0.25). Our CPU-budget option: at 0.25 a robot that
+    # stands still under a 0.5 m/s command keeps 64 % of r_vt, too little pull to walk in the
+    # few million samples we can afford; 0.05 leaves it 11 %. See docs/training.md.
+    velocity_sigma: float = 0.25
 
 
 def base_height(r: RewardInputs) -> np.ndarray:
@@ -55,7 +59,7 @@ def velocity_tracking(r: RewardInputs) -> np.ndarray:
     """r_vt / 4 = exp(-(|v_hat - v| / (1 + |v_hat|))^2 / sigma), planar world velocity."""
     error = np.linalg.norm(r.command - r.state.base_lin_vel[:, :2], axis=-1)
     scale = 1.0 + np.linalg.norm(r.command, axis=-1)
-    return np.exp(-((error / scale) ** 2) / r.sigma)
+    return np.exp(-((error / scale) ** 2) / r.velocity_sigma)
 
 
 def contact_schedule(r: RewardInputs) -> np.ndarray:
