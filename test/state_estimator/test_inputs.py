@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from state_estimator.inputs import RejectCounter, imu_problem, stamp_problem
+from state_estimator.inputs import RejectCounter, StampedHistory, imu_problem, stamp_problem
 
 
 def test_stamps_must_increase_and_be_recent() -> None:
@@ -33,3 +33,18 @@ def test_reject_counter_counts_per_source_and_reason() -> None:
     counter.add("joint_states", "bad_joints")
     assert counter.counts == {"imu.non_finite": 2, "joint_states.bad_joints": 1}
     assert counter.total == 3
+
+
+def test_stamped_history_pairs_by_stamp_not_by_arrival() -> None:
+    history: StampedHistory[str] = StampedHistory(3)
+    assert history.at(1.0) is None
+    for stamp, value in ((1.00, "a"), (1.01, "b"), (1.02, "c")):
+        history.add(stamp, value)
+    assert history.at(1.01) == (1.01, "b")  # the IMU sample of 1.01 meets the joints of 1.01
+    assert history.at(1.015) == (1.01, "b")  # between samples: the one before
+    assert history.at(5.0) == (1.02, "c")
+    assert history.at(0.5) == (1.00, "a")  # every sample later: the closest (the node checks the gap)
+    history.add(1.03, "d")  # size 3: the oldest goes
+    assert history.at(1.0) == (1.01, "b")
+    history.clear()
+    assert history.at(1.0) is None

@@ -26,6 +26,7 @@ from pathlib import Path
 from humanoid_common.bag_io import DEFAULT_STORAGE, STORAGES, BagError, BagWriter
 
 DRAIN_S = 0.3  # after a stop request, keep taking already-received messages this long
+FIRST_MESSAGE = "bag_record: first message on"  # printed once per topic
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -88,6 +89,7 @@ class Recorder:
         self.wanted = {self.node.resolve_topic_name(t) for t in topics} if topics else None
         self._subscriptions: dict[str, object] = {}
         self._refused: set[str] = set()
+        self._seen: set[str] = set()  # topics with a message written
         self.node.create_timer(discovery_period, self.discover)
         self.discover()
 
@@ -120,6 +122,9 @@ class Recorder:
         def on_message(data: bytes, topic: str = topic) -> None:
             # Receive time on the node clock (system, or /clock with use_sim_time).
             self.writer.write(topic, self.node.get_clock().now().nanoseconds, data)
+            if topic not in self._seen:  # says the subscription has matched (walk_demo waits for it)
+                self._seen.add(topic)
+                print(f"{FIRST_MESSAGE} {topic}", flush=True)
 
         self._subscriptions[topic] = self.node.create_subscription(
             cls, topic, on_message, subscription_qos(offered), raw=True

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 
+from humanoid_common.bag_record import FIRST_MESSAGE
 from humanoid_common.demo_monitor import DemoMonitor, fall_reason
 from humanoid_common.graph import load_graph
 from humanoid_common.paths import config_dir
@@ -43,6 +44,9 @@ NO_POLICY_HINT = ("No trained walking policy is committed yet (src/rl_locomotion
                   "and pass --set policy.policy_path=DIR/policy.pt")
 # (topic, publisher expected) the driver waits for before it starts the policy
 FLOWING = ("clock", "ground_truth/odom", "odom", "gait_phase", "desired_steps")
+# recorded from before the release, so the bag replays the whole run (the estimator's inputs
+# from the first moves: see test/state_estimator/test_bag_replay.py)
+RECORDED_FROM_START = ("clock", "imu/data", "joint_states", "gait_phase", "desired_steps", "ground_truth/odom")
 
 
 @dataclass(frozen=True)
@@ -171,6 +175,17 @@ def wait_for_graph(mon: DemoMonitor, alive: Callable[[], bool], estimator: bool 
     return None
 
 
+def recorder_has_data(log: Path, topics: tuple[str, ...], namespace: str = "") -> bool:
+    """Whether bag_record's log says a first message arrived on every topic (a subscription
+    that exists may not have matched its publisher yet; a written message has)."""
+    try:
+        text = log.read_text()
+    except OSError:
+        return False
+    prefix = f"/{namespace.strip('/')}/" if namespace.strip("/") else "/"
+    return all(f"{FIRST_MESSAGE} {prefix}{t}\n" in text for t in topics)
+
+
 def drive(mon: DemoMonitor, launcher: subprocess.Popen, segments: tuple[Segment, ...]) -> Outcome:
     """Send the command script on sim time; stop at a fall, a damping policy or a stall."""
     t0 = mon.sim_time or 0.0
@@ -240,6 +255,11 @@ def run(args: argparse.Namespace, domain_id: int) -> tuple[Outcome, DemoMonitor 
         problem = wait_for_graph(mon, lambda: launcher.poll() is None, estimator)
         if problem:
             return Outcome(EXIT_GRAPH, f"the graph did not come up: {problem} (see {args.out / 'launch.log'})"), mon
+        recorded = RECORDED_FROM_START + (("odom", "feet") if estimator else ())
+        log = args.out / "bag_record.log"
+        if recorder is not None and not mon.spin_until(lambda: recorder_has_data(log, recorded, graph.namespace),
+                                                         STARTUP_TIMEOUT):
+            return Outcome(EXIT_GRAPH, f"bag_record got no data on some of {list(recorded)} (see {log})"), mon
         ok, message = mon.request("stand")
         if not ok:
             why = policy_problem(args.out / "launch.log") or message

@@ -1,7 +1,8 @@
 """The state_estimator node (`ros2 run state_estimator state_estimator`): a thin shell.
 
-Subscribes imu/data (one filter update per sample), joint_states (latest, mapped by name)
-and gait_phase (latest); publishes odom, feet and diagnostics; serves estimator/reset.
+Subscribes imu/data (one filter update per sample), joint_states (mapped by name; each IMU
+sample is paired with the newest joint sample stamped at or before it) and gait_phase
+(latest); publishes odom, feet and diagnostics; serves estimator/reset.
 All estimation lives in the pure core (estimator.py, kalman.py, kinematics.py, trust.py).
 
 Frames and conventions (humanoid_common.contract):
@@ -43,7 +44,7 @@ from humanoid_common.ros_io import (
     stamp_to_sec,
 )
 from state_estimator.estimator import BaseStateEstimator, Estimate, EstimatorConfig
-from state_estimator.inputs import RejectCounter, imu_problem, stamp_problem
+from state_estimator.inputs import RejectCounter, StampedHistory, imu_problem, stamp_problem
 from state_estimator.kalman import KalmanConfig, kalman_config_from_dict
 from state_estimator.kinematics import LegKinematics, quat_to_matrix
 from state_estimator.trust import BOTH_TRUSTED, schedule_trust
@@ -63,6 +64,10 @@ NODE_PARAMETERS: dict[str, float] = {
     "contact_blend_width": 0.003,
 }
 WATCHDOG_PERIOD = 0.01  # s: how often the IMU timeout is checked
+# Reader queues of imu/data and joint_states: a node starved for a few ms filters the
+# backlog in order instead of skipping samples (the contract's sensor QoS keeps 1).
+SENSOR_QUEUE = 10
+JOINT_HISTORY = 20  # joint samples kept to pair each IMU sample with its time's
 
 
 def yaw_pose(position: np.ndarray, heading: float) -> Pose:
@@ -135,7 +140,7 @@ class StateEstimatorNode(Node):
         self._last_imu_stamp: float | None = None
         self._last_imu_rx: float | None = None
         self._last_joint_stamp: float | None = None
-        self._joints: tuple[float, np.ndarray, np.ndarray] | None = None  # stamp, q, qd
+        self._joints: StampedHistory[tuple[np.ndarray, np.ndarray]] = StampedHistory(JOINT_HISTORY)  # (q, qd)
         self._gait: dict[str, float] | None = None  # latest gait_phase fields
         self._gait_source = "none (both feet trusted)"
         self._last: Estimate | None = None
@@ -144,8 +149,8 @@ class StateEstimatorNode(Node):
         self._feet_pub = make_publisher(self, "feet")
         self._summary_pub = make_publisher(self, "diagnostics")
         self._diag = Diagnostics(self, "estimator")
-        make_subscription(self, "imu/data", self._on_imu)
-        make_subscription(self, "joint_states", self._on_joints)
+        make_subscription(self, "imu/data", self._on_imu, depth=SENSOR_QUEUE)
+        make_subscription(self, "joint_states", self._on_joints, depth=SENSOR_QUEUE)
         make_subscription(self, "gait_phase", self._on_gait_phase)
         self.create_service(Trigger, "estimator/reset", self._on_reset)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog)
@@ -216,7 +221,7 @@ class StateEstimatorNode(Node):
             self._reject("joint_states", "bad_joints", str(err))
             return
         self._last_joint_stamp = stamp
-        self._joints = (stamp, q, qd)
+        self._joints.add(stamp, (q, qd))
 
     def _on_gait_phase(self, msg: Any) -> None:
         label = msg.layout.dim[0].label if msg.layout.dim else contract.GAIT_PHASE_LABEL
@@ -243,17 +248,18 @@ class StateEstimatorNode(Node):
         self._last_imu_stamp, self._last_imu_rx = stamp, now
         if dt is None or dt > self._p["imu_timeout"]:
             self._estimator.reset(keep_position=True)  # start again from the kinematics, never from a stale state
-        if self._joints is None:
+        joints = self._joints.at(stamp)
+        if joints is None:
             self._set_state("waiting", "warn", "waiting for joint_states")
             return
-        if stamp - self._joints[0] > self._p["joint_timeout"]:
+        if abs(stamp - joints[0]) > self._p["joint_timeout"]:
             self._set_state("stale_joints", "error", "joint_states stale: not publishing")
             self._estimator.reset(keep_position=True)
             return
-        self._update(msg, dt, quat, gyro, accel, now)
+        self._update(msg, dt, quat, gyro, accel, now, *joints[1])
 
-    def _update(self, msg: Any, dt: float | None, quat: tuple, gyro: tuple, accel: tuple, now: float) -> None:
-        _, q, qd = self._joints  # type: ignore[misc]
+    def _update(self, msg: Any, dt: float | None, quat: tuple, gyro: tuple, accel: tuple, now: float,
+                q: np.ndarray, qd: np.ndarray) -> None:
         try:
             est = self._estimator.update(dt or 0.0, np.array(quat), np.array(gyro), np.array(accel), q, qd,
                                          self._trust(stamp_to_sec(msg.header.stamp)))
@@ -283,6 +289,7 @@ class StateEstimatorNode(Node):
             # forget the stamp history: after a simulator reset (clock restarted) every new
             # sample would otherwise be rejected as out of order for ever
             self._last_imu_stamp = self._last_joint_stamp = None
+            self._joints.clear()
             self._set_state("imu_timeout", "error", f"no valid imu/data for {silent * 1e3:.0f} ms: not publishing")
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:

@@ -3,8 +3,12 @@ sample is acceptable, or a short reason (the key under which the node counts rej
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
+from typing import Generic, TypeVar
+
+T = TypeVar("T")
 
 QUAT_NORM_TOLERANCE = 0.1  # |‖q‖ - 1| above this is not an orientation (a driver bug, not noise)
 
@@ -50,3 +54,35 @@ class RejectCounter:
     @property
     def total(self) -> int:
         return sum(self.counts.values())
+
+
+class StampedHistory(Generic[T]):
+    """The last `size` samples by stamp, to pair an IMU sample with the joint state of its time.
+
+    Pairing by stamp instead of "whatever arrived last" makes the estimator's output a
+    function of the messages alone: the same live and replayed from a bag, whichever of two
+    topics the executor happens to serve first.
+    """
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self._stamps: list[float] = []
+        self._values: list[T] = []
+
+    def add(self, stamp: float, value: T) -> None:
+        """Append a sample (stamps increase: the caller rejects out-of-order ones)."""
+        self._stamps.append(stamp)
+        self._values.append(value)
+        if len(self._stamps) > self.size:
+            del self._stamps[0], self._values[0]
+
+    def at(self, stamp: float) -> tuple[float, T] | None:
+        """The newest sample stamped at or before `stamp`; the oldest if all are later; None if empty."""
+        if not self._stamps:
+            return None
+        i = max(bisect.bisect_right(self._stamps, stamp + 1e-9) - 1, 0)
+        return self._stamps[i], self._values[i]
+
+    def clear(self) -> None:
+        self._stamps.clear()
+        self._values.clear()

@@ -1,0 +1,102 @@
+"""Issue 7 item 6: a recorded closed-loop run's imu/data, joint_states and gait_phase, replayed
+from its rosbag into a fresh estimator process, reproduce the odometry recorded in the run
+(after the replayed filter has converged from its initial covariance, see SETTLE_S).
+
+The run is the walk demo's graph in lockstep (its bag, log time from /clock) with the
+committed walking policy, or while none is committed the committed in-training checkpoint
+(it balances and shuffles: the feet change contact, which is what the trust logic is about).
+The replay goes through bag_play with /clock from the bag, as a user replays a bag.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from nav_msgs.msg import Odometry
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+
+from humanoid_common.bag_io import open_reader, read_messages
+from humanoid_common.graph import load_graph
+from humanoid_common.paths import config_dir
+from humanoid_common.ros_io import stamp_to_sec
+from humanoid_common.testing import next_domain_id
+
+POLICIES = Path(__file__).resolve().parents[2] / "src/rl_locomotion_policy/policies"
+POLICY = next((p for p in (POLICIES / "walk/policy.pt", POLICIES / "in_training/policy.pt") if p.is_file()), None)
+REPLAYED = ("imu/data", "joint_states", "gait_phase")
+# The live filter started with the simulator; the bag starts when the recorder has discovered
+# the graph (tens of seconds on this loaded machine, the robot held meanwhile), so the replayed
+# filter starts from its initial covariance one sample before the release and converges after
+# it. Measured here: velocity differences 0.09 m/s in the first 0.1 s, below 0.008 m/s after
+# 0.5 s; position differences settle at about 4 mm (position is unobservable: an early
+# difference stays). Compared after SETTLE_S, against tolerances a few times those figures.
+SETTLE_S = 0.5  # s of bag time after the first replayed IMU sample
+REPLAY_IMU_TIMEOUT = 0.5  # s, see below
+POSITION_TOLERANCE = 0.01  # m
+VELOCITY_TOLERANCE = 0.03  # m/s
+
+
+def _odom_rows(messages: list[Odometry]) -> dict[float, np.ndarray]:
+    """Odometry by header stamp (rounded to the microsecond): [x, y, z, vx, vy, vz]."""
+    rows = {}
+    for m in messages:
+        p, v = m.pose.pose.position, m.twist.twist.linear
+        rows[round(stamp_to_sec(m.header.stamp), 6)] = np.array([p.x, p.y, p.z, v.x, v.y, v.z])
+    return rows
+
+
+def _recorded_odometry(bag: Path) -> list[Odometry]:
+    reader = open_reader(bag)
+    try:
+        return [deserialize_message(data, Odometry) for _, _, data in read_messages(reader, ["/odom"])]
+    finally:
+        reader.close()
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(POLICY is None, reason="no committed policy to record a run with")
+def test_replayed_sensor_bag_reproduces_the_recorded_odometry(tmp_path: Path, start_node, probe) -> None:  # type: ignore[no-untyped-def]
+    from humanoid_common import walk_demo
+
+    out = tmp_path / "run"
+    args = walk_demo.parse_args(["--out", str(out), "--segments", "1:0,2:0.4", "--set", f"policy.policy_path={POLICY}"])
+    outcome, _ = walk_demo.run(args, next_domain_id())
+    assert outcome.code in (walk_demo.EXIT_OK, walk_demo.EXIT_FELL), outcome.summary
+    recorded = _odom_rows(_recorded_odometry(out / "bag"))
+    assert len(recorded) > 100, f"only {len(recorded)} odom messages in the bag"
+
+    node = next(n for n in load_graph(config_dir() / "graph_demo.yaml").nodes if n.name == "state_estimator")
+    # The bag's log time is the recorder's receive time on /clock: a recorder starved for a
+    # moment logs a few samples at once, so the replay has gaps of 50 ms between IMU samples
+    # stamped 10 ms apart, and the live watchdog (50 ms of node clock) would restart the
+    # filter. The filter itself integrates header stamps; only the watchdog is relaxed.
+    estimator = start_node(node.package, node.executable,
+                           args=[*node.ros_args(use_sim_time=True), "-p", f"imu_timeout:={REPLAY_IMU_TIMEOUT}"])
+    replayed: list[Odometry] = []
+    odom = probe.node.create_subscription(Odometry, "odom", replayed.append,
+                                          QoSProfile(depth=5000, reliability=ReliabilityPolicy.BEST_EFFORT))
+    # matched, not only discovered: discovery on this loaded machine can take seconds
+    probe.spin_until(lambda: odom.get_publisher_count() > 0, 60.0, "the estimator's odom publisher to match")
+    player = start_node("humanoid_common", "bag_play",
+                        args=[str(out / "bag"), "--topics", *REPLAYED, "--wait-for-subscribers"])
+    probe.spin_until(lambda: not player.alive(), 120.0, "the replay to finish")
+    assert player.stop() == 0, player.log()
+    probe.spin_for(0.5)
+    assert estimator.alive(), estimator.log()
+
+    again = _odom_rows(replayed)
+    start = min(recorded) + SETTLE_S
+    expected = [t for t in recorded if t >= start]
+    common = sorted(set(expected) & set(again))
+    assert len(common) >= 0.95 * len(expected), (len(common), len(expected), estimator.log()[-2000:])
+    diff = np.array([again[t] - recorded[t] for t in common])
+    travelled = np.ptp(np.array([recorded[t][:2] for t in common]), axis=0)
+    worst_position = float(np.abs(diff[:, :3]).max())
+    worst_velocity = float(np.abs(diff[:, 3:]).max())
+    assert np.max(travelled) > 0.03, f"the recorded run hardly moved ({travelled} m): nothing to reproduce"
+    print(f"replay: {len(common)} of {len(expected)} odom samples matched by stamp, xy span {travelled.round(3)} m, "
+          f"worst position difference {worst_position:.2e} m, worst velocity difference {worst_velocity:.2e} m/s")
+    assert worst_position < POSITION_TOLERANCE and worst_velocity < VELOCITY_TOLERANCE
