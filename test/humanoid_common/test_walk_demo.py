@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -137,9 +138,12 @@ def test_killing_the_policy_puts_the_simulator_into_damping_within_100_ms(loop_r
     assert states, f"no simulator state change after the kill\n{loop_run.logs}"
     t_damp, state, reason = states[0]
     assert state == "damping", f"expected damping after the kill, got {state}: {reason}"
-    # the last target the sim took was stamped with the sim time it answered
-    waited = t_damp - loop_run.rec.last_target_stamp
-    assert 0.09 <= waited <= 0.1 + 0.011, f"damping {1e3 * waited:.0f} ms of sim time after the last target"
+    # from the simulator's own record of its last target (the probe may not have received
+    # the last one: SIGKILL can cut a reliable delivery to one subscriber but not another)
+    last = re.search(r"last target at sim time ([0-9.]+) s", reason)
+    assert last, reason
+    waited = t_damp - float(last.group(1))
+    assert 0.1 - 1e-6 <= waited <= 0.1 + 0.011, f"damping {1e3 * waited:.0f} ms of sim time after the last target"
 
 
 @pytest.mark.slow

@@ -218,7 +218,8 @@ class Simulator:
             if self.state is SimState.RUNNING and not self.external_torques:
                 left = self._steps_until_watchdog()
                 if left <= 0:
-                    self._enter_damping(f"no joint_targets for {self.config.target_timeout * 1e3:.0f} ms")
+                    self._enter_damping(f"no joint_targets for {self.config.target_timeout * 1e3:.0f} ms "
+                                        f"(last target at sim time {self._last_target_time:.3f} s)")
                 else:
                     chunk = min(chunk, left)
             mujoco.mj_step(self.model, self.data, nstep=chunk)
