@@ -37,10 +37,21 @@ def test_task_terms_by_hand() -> None:
     r.velocity_sigma = 0.05  # the CPU-budget option sharpens r_vt alone
     assert R.velocity_tracking(r)[0] == pytest.approx(np.exp(-((0.5 / 2.0) ** 2) / 0.05))
     assert R.base_height(r)[0] == pytest.approx(np.exp(-(0.1**2) / 0.25))
-    # right foot on its step (distance 0), left foot 0.25 m off: 0.8 * (1 - e^-1)
-    assert R.contact_schedule(r)[0] == pytest.approx(0.8 * (1.0 - np.exp(-1.0)))
+    # both feet down: (1_r - 1_l) = 0, nothing for standing in double support
+    assert R.contact_schedule(r)[0] == 0.0
+    # right stance (phi 0.8 > 0), right foot alone on its step (distance 0): 0.8
     r_swing = _inputs(contacts=np.array([[True, False]]))
     assert R.contact_schedule(r_swing)[0] == pytest.approx(0.8)
+    # the right foot 0.25 m from its step: 0.8 e^-1
+    r_off = _inputs(contacts=np.array([[True, False]]))
+    r_off.state.feet_pos = r_off.state.feet_pos + np.array([0.25, 0.0, 0.0])
+    assert R.contact_schedule(r_off)[0] == pytest.approx(0.8 * np.exp(-1.0))
+    # the wrong foot down (left, in right stance): -0.8, scaled by the stance foot's distance
+    r_wrong = _inputs(contacts=np.array([[False, True]]))
+    assert R.contact_schedule(r_wrong)[0] == pytest.approx(-0.8)
+    # left stance (phi < 0) with the left foot alone, 0.25 m short of its step (0.45 vs 0.2)
+    r_left = _inputs(contacts=np.array([[False, True]]), contact_schedule=np.array([-0.5]))
+    assert R.contact_schedule(r_left)[0] == pytest.approx(0.5 * np.exp(-0.25 / 0.25))
 
 
 def test_heading_error_wraps_around_pi() -> None:

@@ -63,14 +63,20 @@ def velocity_tracking(r: RewardInputs) -> np.ndarray:
 
 
 def contact_schedule(r: RewardInputs) -> np.ndarray:
-    """r_cs / 9 = phi_contact (1_r e^(-|p_hat_r - p_r| / sigma) - 1_l e^(-|p_hat_l - p_l| / sigma)).
+    """r_cs / 9 = (1_r - 1_l) phi_contact exp(-|p_hat - p| / sigma) (paper eq. of r_cs).
 
-    The paper writes one distance for both feet; we measure each foot against its own
-    desired step, so a foot is rewarded for standing where and when it should.
+    p_hat and p: the desired step and the position of the foot the schedule puts in stance
+    (right for phi_contact >= 0, left otherwise): that foot must stand where it was sent,
+    for the step duration. Both feet down gives 0, as the paper's (1_r - 1_l) says: standing
+    still in double support earns nothing. (An earlier version of ours weighted each foot by
+    its own distance; standing with both feet down then kept most of r_cs while the swing
+    foot's target was far, and walk_v1 to walk_v3 learned exactly that.)
     """
-    dist = np.linalg.norm(r.steps_pos - r.state.feet_pos, axis=-1)
-    near = np.exp(-dist / r.sigma) * r.contacts
-    return r.contact_schedule * (near[:, 0] - near[:, 1])
+    stance = np.where(r.contact_schedule >= 0.0, 0, 1)
+    rows = np.arange(len(stance))
+    dist = np.linalg.norm(r.steps_pos[rows, stance] - r.state.feet_pos[rows, stance], axis=-1)
+    contact = r.contacts[:, 0].astype(float) - r.contacts[:, 1].astype(float)
+    return contact * r.contact_schedule * np.exp(-dist / r.sigma)
 
 
 def torques(r: RewardInputs) -> np.ndarray:
