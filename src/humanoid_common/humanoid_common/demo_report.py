@@ -63,13 +63,36 @@ def metrics(rec: Recording, t0: float) -> dict[str, float]:
         dt = np.diff(cmd[:, 0])
         out["distance_commanded"] = float(np.linalg.norm((cmd[:-1, 1:3] * dt[:, None]).sum(axis=0)))
     if len(gt) and len(est):
-        # pair estimator and ground truth samples by stamp (both are sim time)
-        index = {round(t, 4): i for i, t in enumerate(gt[:, 0])}
-        pairs = [(i, index[round(t, 4)]) for i, t in enumerate(est[:, 0]) if round(t, 4) in index]
-        if pairs:
-            e, g = est[[p[0] for p in pairs]], gt[[p[1] for p in pairs]]
-            out["estimator_height_rms"] = float(np.sqrt(np.mean((e[:, 3] - g[:, 3]) ** 2)))
-            out["estimator_velocity_rms"] = float(np.sqrt(np.mean(np.sum((e[:, 4:6] - g[:, 4:6]) ** 2, axis=1))))
+        e, g = paired_by_stamp(est, gt)
+        if len(e):
+            out.update(estimator_errors(e, g))
+    return out
+
+
+def paired_by_stamp(est: np.ndarray, gt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of the estimate and of ground truth with the same stamp (both sim time, column 0)."""
+    index = {round(t, 4): i for i, t in enumerate(gt[:, 0])}
+    pairs = [(i, index[round(t, 4)]) for i, t in enumerate(est[:, 0]) if round(t, 4) in index]
+    return est[[p[0] for p in pairs]], gt[[p[1] for p in pairs]]
+
+
+def estimator_errors(e: np.ndarray, g: np.ndarray) -> dict[str, float]:
+    """Estimator against ground truth on paired rows [t, x, y, z, vx, vy, ...] (issue 5, 4b).
+
+    Height and planar velocity RMS; drift = how far the estimated xy displacement since the
+    first pair ends from the true one (x, y are unobservable: they drift), and that per
+    metre the robot walked (only when it walked at least 0.5 m: per metre of a few
+    centimetres says nothing).
+    """
+    out = {
+        "estimator_height_rms": float(np.sqrt(np.mean((e[:, 3] - g[:, 3]) ** 2))),
+        "estimator_velocity_rms": float(np.sqrt(np.mean(np.sum((e[:, 4:6] - g[:, 4:6]) ** 2, axis=1)))),
+    }
+    drift = float(np.linalg.norm((e[-1, 1:3] - e[0, 1:3]) - (g[-1, 1:3] - g[0, 1:3])))
+    walked = float(np.sum(np.linalg.norm(np.diff(g[:, 1:3], axis=0), axis=1)))
+    out["estimator_xy_drift"] = drift
+    if walked >= 0.5:
+        out["estimator_drift_per_m"] = drift / walked
     return out
 
 
@@ -131,6 +154,19 @@ def _plots(out: Path, rec: Recording, t0: float) -> list[str]:
     axes[0].legend(loc="upper right")
     axes[1].set_xlabel("sim time since the script started (s)")
     files.append(_save(fig, out / "contacts.png"))
+
+    if len(est):
+        e, g = paired_by_stamp(est, gt)
+        fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+        for k, (name, unit) in enumerate((("x", "m"), ("y", "m"), ("z", "m"))):
+            ax = axes[k]
+            ax.plot(g[:, 0] - t0, g[:, 1 + k], label="ground truth")
+            ax.plot(e[:, 0] - t0, e[:, 1 + k], alpha=0.7, label="estimator")
+            ax.set_ylabel(f"base {name} ({unit})")
+            ax.grid(True)
+        axes[0].legend(loc="upper left")
+        axes[2].set_xlabel("sim time since the script started (s)")
+        files.append(_save(fig, out / "estimator.png"))
     return files
 
 
@@ -168,7 +204,8 @@ def write_report(out: Path, rec: Recording, summary: str, code: int, t0: float, 
         *(f"| {k.replace('_', ' ')} | {v:.3f} |" for k, v in m.items()),
         f"| joint_targets received | {rec.targets} |", "",
         "Distances in m (straight line start to end of the driven part), times in s of simulated",
-        "time, estimator errors against ground truth (height in m, velocity in m/s).", "",
+        "time, estimator errors against ground truth (height in m, velocity in m/s, xy drift in m",
+        "and per metre walked).", "",
     ]
     lines += [f"![{name}]({name})" for name in figures]
     if video:
