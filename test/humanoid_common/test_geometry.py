@@ -5,7 +5,14 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from humanoid_common.geometry import fall_reason, projected_gravity, quat_to_matrix, rotate_inverse, yaw_of
+from humanoid_common.geometry import (
+    fall_reason,
+    gravity_fall_reason,
+    projected_gravity,
+    quat_to_matrix,
+    rotate_inverse,
+    yaw_of,
+)
 
 
 def test_helpers_agree_with_mujoco_on_random_rotations() -> None:
@@ -30,3 +37,11 @@ def test_fall_reason_uses_the_paper_limits() -> None:
     roll = 0.8  # sin(0.8) = 0.717 > 0.7
     assert "tilt" in fall_reason(np.array([np.cos(roll / 2), np.sin(roll / 2), 0, 0]), 0.6)
     assert fall_reason(np.array([np.cos(0.7 / 2), np.sin(0.7 / 2), 0, 0]), 0.6) == ""  # sin(0.7) = 0.644
+
+
+def test_gravity_fall_reason_is_fall_reason_on_projected_gravity() -> None:
+    roll = 0.9  # projected gravity y = sin(0.9) = 0.78
+    quat = np.array([np.cos(roll / 2), np.sin(roll / 2), 0, 0])
+    g = projected_gravity(quat)
+    assert gravity_fall_reason(g[0], g[1], 0.6) == fall_reason(quat, 0.6) != ""
+    assert gravity_fall_reason(0.0, 0.0, 0.29) == fall_reason(np.array([1.0, 0, 0, 0]), 0.29) != ""

@@ -46,5 +46,6 @@ def test_stamped_history_pairs_by_stamp_not_by_arrival() -> None:
     assert history.at(0.5) == (1.00, "a")  # every sample later: the closest (the node checks the gap)
     history.add(1.03, "d")  # size 3: the oldest goes
     assert history.at(1.0) == (1.01, "b")
+    assert history.newest_stamp == 1.03  # what the node checks the next sample's order against
     history.clear()
-    assert history.at(1.0) is None
+    assert history.at(1.0) is None and history.newest_stamp is None

@@ -21,11 +21,8 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from humanoid_common import contract, ros_io
-from humanoid_common.geometry import FALL_MAX_TILT, FALL_MIN_BASE_HEIGHT, projected_gravity
+from humanoid_common.geometry import gravity_fall_reason, projected_gravity
 
-# The paper's termination limits, as the policy's and the simulator's fall checks.
-FALL_HEIGHT = FALL_MIN_BASE_HEIGHT
-FALL_TILT = FALL_MAX_TILT
 # reader queue of every recorded topic: a loaded monitor falls behind the lockstep loop for
 # a moment without losing targets or states (the contract keeps the newest 1)
 RECORD_DEPTH = 200
@@ -59,11 +56,7 @@ def projected_gravity_xy(w: float, x: float, y: float, z: float) -> tuple[float,
 def fall_reason(row: tuple[float, ...]) -> str | None:
     """A ground-truth row -> 'height ...' / 'tilt ...' if the robot fell, else None."""
     _, _, _, z, _, _, gx, gy = row
-    if z < FALL_HEIGHT:
-        return f"base height {z:.2f} m < {FALL_HEIGHT} m"
-    if max(abs(gx), abs(gy)) >= FALL_TILT:
-        return f"tilt (projected gravity {gx:.2f}, {gy:.2f})"
-    return None
+    return gravity_fall_reason(gx, gy, z) or None
 
 
 class DemoMonitor:

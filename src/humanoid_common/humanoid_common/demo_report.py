@@ -117,8 +117,7 @@ def _plots(out: Path, rec: Recording, t0: float) -> list[str]:
     for k, axis in enumerate("xy"):
         ax = axes[k]
         ax.plot(cmd[:, 0] - t0, cmd[:, 1 + k], "k--", label="commanded")
-        ax.plot(gt[:, 0] - t0, gt[:, 4 + k], label="ground truth")
-        ax.plot(est[:, 0] - t0, est[:, 4 + k], alpha=0.7, label="estimator")
+        _truth_and_estimate(ax, gt, est, 4 + k, t0)
         ax.set_ylabel(f"v{axis} (m/s)")
         ax.grid(True)
     axes[0].legend(loc="upper left")
@@ -158,16 +157,20 @@ def _plots(out: Path, rec: Recording, t0: float) -> list[str]:
     if len(est):
         e, g = paired_by_stamp(est, gt)
         fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
-        for k, (name, unit) in enumerate((("x", "m"), ("y", "m"), ("z", "m"))):
-            ax = axes[k]
-            ax.plot(g[:, 0] - t0, g[:, 1 + k], label="ground truth")
-            ax.plot(e[:, 0] - t0, e[:, 1 + k], alpha=0.7, label="estimator")
-            ax.set_ylabel(f"base {name} ({unit})")
-            ax.grid(True)
+        for k, name in enumerate("xyz"):
+            _truth_and_estimate(axes[k], g, e, 1 + k, t0)
+            axes[k].set_ylabel(f"base {name} (m)")
+            axes[k].grid(True)
         axes[0].legend(loc="upper left")
         axes[2].set_xlabel("sim time since the script started (s)")
         files.append(_save(fig, out / "estimator.png"))
     return files
+
+
+def _truth_and_estimate(ax: object, gt: np.ndarray, est: np.ndarray, column: int, t0: float) -> None:
+    """Ground truth and the estimate of one column against time since the script started."""
+    ax.plot(gt[:, 0] - t0, gt[:, column], label="ground truth")  # type: ignore[attr-defined]
+    ax.plot(est[:, 0] - t0, est[:, column], alpha=0.7, label="estimator")  # type: ignore[attr-defined]
 
 
 def _save(fig: object, path: Path) -> str:

@@ -60,8 +60,16 @@ def fall_reason(
 ) -> str:
     """'' when upright, else why the robot counts as fallen. quat (4,), base_height m."""
     g = projected_gravity(np.asarray(quat, dtype=float))
-    if abs(g[0]) >= max_tilt or abs(g[1]) >= max_tilt:
-        return f"tilt (projected gravity x {g[0]:.2f}, y {g[1]:.2f})"
+    return gravity_fall_reason(float(g[0]), float(g[1]), base_height, max_tilt, min_base_height)
+
+
+def gravity_fall_reason(
+    gx: float, gy: float, base_height: float, max_tilt: float = FALL_MAX_TILT,
+    min_base_height: float = FALL_MIN_BASE_HEIGHT,
+) -> str:
+    """fall_reason from the projected gravity's x, y (what a recorded ground-truth row keeps)."""
+    if abs(gx) >= max_tilt or abs(gy) >= max_tilt:
+        return f"tilt (projected gravity x {gx:.2f}, y {gy:.2f})"
     if base_height < min_base_height:
         return f"base height {base_height:.3f} m < {min_base_height} m"
     return ""

@@ -139,7 +139,6 @@ class StateEstimatorNode(Node):
         self.state = "waiting"
         self._last_imu_stamp: float | None = None
         self._last_imu_rx: float | None = None
-        self._last_joint_stamp: float | None = None
         self._joints: StampedHistory[tuple[np.ndarray, np.ndarray]] = StampedHistory(JOINT_HISTORY)  # (q, qd)
         self._gait: dict[str, float] | None = None  # latest gait_phase fields
         self._gait_source = "none (both feet trusted)"
@@ -210,7 +209,7 @@ class StateEstimatorNode(Node):
     # --- callbacks -------------------------------------------------------------------------
     def _on_joints(self, msg: Any) -> None:
         stamp = stamp_to_sec(msg.header.stamp)
-        problem = stamp_problem(stamp, self._last_joint_stamp, self._now(), self._p["max_stamp_age"])
+        problem = stamp_problem(stamp, self._joints.newest_stamp, self._now(), self._p["max_stamp_age"])
         if problem:
             self._reject("joint_states", problem)
             return
@@ -220,7 +219,6 @@ class StateEstimatorNode(Node):
         except ValueError as err:
             self._reject("joint_states", "bad_joints", str(err))
             return
-        self._last_joint_stamp = stamp
         self._joints.add(stamp, (q, qd))
 
     def _on_gait_phase(self, msg: Any) -> None:
@@ -288,7 +286,7 @@ class StateEstimatorNode(Node):
             self._estimator.reset(keep_position=True)
             # forget the stamp history: after a simulator reset (clock restarted) every new
             # sample would otherwise be rejected as out of order for ever
-            self._last_imu_stamp = self._last_joint_stamp = None
+            self._last_imu_stamp = None
             self._joints.clear()
             self._set_state("imu_timeout", "error", f"no valid imu/data for {silent * 1e3:.0f} ms: not publishing")
 

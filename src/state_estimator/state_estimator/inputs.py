@@ -83,6 +83,10 @@ class StampedHistory(Generic[T]):
         i = max(bisect.bisect_right(self._stamps, stamp + 1e-9) - 1, 0)
         return self._stamps[i], self._values[i]
 
+    @property
+    def newest_stamp(self) -> float | None:
+        return self._stamps[-1] if self._stamps else None
+
     def clear(self) -> None:
         self._stamps.clear()
         self._values.clear()
