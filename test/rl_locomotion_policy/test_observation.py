@@ -49,9 +49,10 @@ def test_quaternion_helpers() -> None:
 def test_terms_in_the_base_frame_by_hand() -> None:
     obs = build_observation(_state(), _command(), Q_REF)[0]
     s = observation_slices()
-    assert obs.shape == (OBSERVATION_SIZE,) == (50,)
+    assert obs.shape == (OBSERVATION_SIZE,) == (52,)
     assert obs[s["base_height"]] == pytest.approx([0.6])
     np.testing.assert_allclose(obs[s["base_lin_vel_world"]], [0.5, 0.1, 0.0])  # world frame, not rotated
+    np.testing.assert_allclose(obs[s["base_heading"]], [0.0, 1.0], atol=1e-12)  # (cos, sin) of 90 deg
     # right foot 0.1 m along world +y = base +x (base yawed 90 deg), 0.6 m down
     np.testing.assert_allclose(obs[s["feet_pos_base"]], [0.1, 0, -0.6, 0.0, 0.1, -0.55], atol=1e-6)
     np.testing.assert_allclose(obs[s["feet_heading_base"]], [0.0, np.pi / 2], atol=1e-6)
@@ -60,3 +61,12 @@ def test_terms_in_the_base_frame_by_hand() -> None:
     np.testing.assert_allclose(obs[s["phase_clock"]], [1.0, 0.0], atol=1e-6)
     np.testing.assert_allclose(obs[s["joint_pos"]], 0.1, atol=1e-6)  # relative to q_ref
     np.testing.assert_allclose(obs[s["joint_vel"]], 2.0)
+
+
+def test_base_heading_is_continuous_through_pi() -> None:
+    """Yawed just either side of +-pi the heading input barely changes (a wrapped angle would jump 2 pi)."""
+    s = observation_slices()["base_heading"]
+    left = build_observation(_state(np.pi - 0.01), _command(), Q_REF)[0][s]
+    right = build_observation(_state(-np.pi + 0.01), _command(), Q_REF)[0][s]
+    assert np.abs(left - right).max() < 0.03
+    np.testing.assert_allclose(left, [-np.cos(0.01), np.sin(0.01)], atol=1e-9)

@@ -22,7 +22,8 @@ class DomainRandomization:
     model_variants: int = 32  # distinct randomised models shared by the environments
     # uniform observation noise half-widths, per observation term
     obs_noise: tuple[tuple[str, float], ...] = (
-        ("base_height", 0.01), ("base_lin_vel_world", 0.1), ("base_ang_vel", 0.1), ("projected_gravity", 0.03),
+        ("base_height", 0.01), ("base_lin_vel_world", 0.1), ("base_heading", 0.01), ("base_ang_vel", 0.1),
+        ("projected_gravity", 0.03),
         ("feet_pos_base", 0.01), ("feet_heading_base", 0.02), ("joint_pos", 0.01), ("joint_vel", 0.5),
     )
 

@@ -7,9 +7,14 @@ OBSERVATION_TERMS as metadata so a mismatch is refused at load time.
 Count: the paper lists base height (1), world-frame base velocity (3), angular velocity
 (3), projected gravity (3), foot locations (2 x 3) and headings (2) in the base frame,
 desired step locations (2 x 3) and headings (2) in the base frame, the velocity command
-(2), the phase clock (sin, cos: 2), joint positions (10) and velocities (10) = 50. The
-paper says 51 and the code release has 52 (it adds a yaw-rate command that is always 0);
-we keep the 50 listed terms and no dead input. Joint positions are relative to q_ref.
+(2), the phase clock (sin, cos: 2), joint positions (10) and velocities (10) = 50, and
+says 51. The 51st is the base heading: the code release's actor input has a
+"base_heading" term after the world-frame velocity (its 52 adds a yaw-rate command that
+is always 0). Without it the policy cannot relate world-frame velocity and command to
+its own body (nothing else in the input carries the yaw). We give the heading as
+(cos, sin) of the yaw rather than the wrapped angle, so the input is continuous through
++-pi (backward commands face the robot there): 52 entries, no dead input. Joint
+positions are relative to q_ref.
 """
 
 from __future__ import annotations
@@ -59,6 +64,11 @@ def _base_height(s: RobotState, c: StepCommand, q_ref: np.ndarray) -> np.ndarray
 
 def _base_lin_vel(s: RobotState, c: StepCommand, q_ref: np.ndarray) -> np.ndarray:
     return s.base_lin_vel
+
+
+def _base_heading(s: RobotState, c: StepCommand, q_ref: np.ndarray) -> np.ndarray:
+    yaw = yaw_of(s.base_quat)
+    return np.stack([np.cos(yaw), np.sin(yaw)], -1)
 
 
 def _base_ang_vel(s: RobotState, c: StepCommand, q_ref: np.ndarray) -> np.ndarray:
@@ -112,6 +122,7 @@ Term = Callable[[RobotState, StepCommand, np.ndarray], np.ndarray]
 OBSERVATION_TERMS: tuple[tuple[str, int, Term], ...] = (
     ("base_height", 1, _base_height),
     ("base_lin_vel_world", 3, _base_lin_vel),
+    ("base_heading", 2, _base_heading),
     ("base_ang_vel", 3, _base_ang_vel),
     ("projected_gravity", 3, _projected_gravity),
     ("feet_pos_base", 6, _feet_pos),
