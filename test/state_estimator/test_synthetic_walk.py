@@ -119,3 +119,26 @@ def test_a_swapped_schedule_is_grossly_wrong_and_the_contact_check_only_limits_i
     rms_check = np.sqrt(np.mean(v_check[after] ** 2))
     assert rms_bad > 0.2 and np.abs(h_bad[after]).max() > 0.02
     assert rms_check < rms_bad
+
+
+def test_feet_rolling_onto_the_toe_do_not_pull_the_position_back(kin: LegKinematics) -> None:
+    """Each stance foot rolls 0.3 rad onto its toe before lift-off, as the simulated robot's
+    feet do: the rolling contact point migrates from mid-foot to toe (0.075 m per step). The
+    foot state moves with it, so the base position keeps up with the truth; held still it
+    pulled the estimate back by most of the migration every step."""
+    spec = WalkSpec(duration=2.8, heel_off=0.3)
+    walk = generate_walk(spec, kin, ROBOT.q_ref)
+    toe_rows = walk.right_stance & (walk.t % (2 * spec.step_duration) > 0.9 * spec.step_duration)
+    assert walk.feet_position[toe_rows, 0, 2].min() > 0.015  # the generator did lift the right heel (mid-sole up)
+    est = BaseStateEstimator(kin, EstimatorConfig())
+    drift = []
+    for i in range(len(walk.t)):
+        trust = foot_trust(walk.phase[i], bool(walk.right_stance[i]), bool(walk.left_stance[i]))
+        out = est.update(spec.dt, walk.quat[i], walk.gyro[i], walk.accel[i], walk.q[i], walk.qd[i], trust)
+        drift.append(out.position[:2] - walk.base_position[i, :2])
+    drift = np.array(drift)
+    walked = np.linalg.norm(walk.base_position[-1, :2] - walk.base_position[0, :2])
+    assert walked > 0.8
+    # the filter starts at rest while the base moves: compare from the end of the start-up
+    start = int(SETTLE / spec.dt)
+    assert np.linalg.norm(drift[-1] - drift[start]) < 0.01 * walked + 0.005, drift[-1] - drift[start]

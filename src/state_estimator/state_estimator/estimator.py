@@ -79,6 +79,7 @@ class BaseStateEstimator:
         self.filter = LinearKalmanFilter(self.cfg.kalman)
         self._reset_xy: np.ndarray | None = None
         self._last_xy = np.zeros(2)  # m, last good horizontal position (for a numerical reset)
+        self._toe_weight: np.ndarray | None = None  # previous update's rolling-contact weights
         self.updates = 0
 
     def reset(self, keep_position: bool = False) -> None:
@@ -110,13 +111,24 @@ class BaseStateEstimator:
             self.filter.initialise(feet.position, trust, ground, xy)
             status = "initialised"
         else:
+            self._follow_contact_point(feet)
             status = self.filter.step(dt, world_acceleration(rotation, accel), feet.position, feet.velocity,
                                       trust, ground)
             if status == "reset":  # numerically lost: start again from the kinematics, here
                 self.filter.initialise(feet.position, trust, ground, self._last_xy)
         self._last_xy = self.filter.x[0:2].copy()
+        self._toe_weight = feet.toe_weight
         self.updates += 1
         return self._estimate(quat, rotation, gyro, feet, trust, status)
+
+    def _follow_contact_point(self, feet: FeetKinematics) -> None:
+        """Move each foot state as its rolling contact point migrates along the sole,
+        dw (p_toe - p_heel). Held still instead, a foot rolling heel to toe in stance would
+        pull the base estimate back by the migration every step (a walk in MuJoCo read
+        85 % of the distance walked; 99 % with this)."""
+        if feet.toe_weight is None or feet.toe_minus_heel is None or self._toe_weight is None:
+            return
+        self.filter.shift_feet((feet.toe_weight - self._toe_weight)[:, None] * feet.toe_minus_heel)
 
     def _estimate(self, quat: np.ndarray, rotation: np.ndarray, gyro: np.ndarray, feet: FeetKinematics,
                   trust: np.ndarray, status: str) -> Estimate:

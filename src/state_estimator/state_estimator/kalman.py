@@ -243,6 +243,12 @@ class LinearKalmanFilter:
         self.health.last_status = status
         return status
 
+    def shift_feet(self, shift: np.ndarray) -> None:
+        """Move the foot states by a known displacement (2, 3) m, world axes: the contact point
+        migrating along the sole (kinematics.py, rolling). A known input: P is unchanged."""
+        for i, foot in enumerate(P_FOOT):
+            self.x[foot] += shift[i]
+
     def step(self, dt: float, accel_world: np.ndarray, feet_rel: np.ndarray, feet_vel: np.ndarray,
              trust: np.ndarray, ground: np.ndarray) -> str:
         """One filter cycle: predict with a, correct with the leg kinematics, check P.

@@ -11,7 +11,9 @@ Contact point of a foot (the point the filter assumes still in stance):
   blend of the toe and heel sites weighted towards the lower one (in the world):
   w_toe = 1 / (1 + exp((z_toe - z_heel) / blend_width)); a flat foot gives the mid-foot
   point, a foot on its toe the toe. Its velocity is the velocity of that material point
-  (the weights are not differentiated): w v_toe + (1 - w) v_heel.
+  (the weights are not differentiated): w v_toe + (1 - w) v_heel. As the weight moves,
+  the point migrates along the sole by dw (p_toe - p_heel); FeetKinematics carries both so
+  the filter can move its foot state with it (estimator.py).
 
 Conventions: world = odom axes; R = world_from_base rotation (from the IMU quaternion);
 feet rows are [right, left] (humanoid_common.contract.FEET); joint vectors are in the
@@ -42,6 +44,9 @@ class FeetKinematics:
     velocity: np.ndarray  # (2, 3) m/s: velocity of that material point relative to the base, world axes
     heading: np.ndarray  # (2,) rad: yaw of each foot's x axis in the world, in (-pi, pi]
     position_body: np.ndarray  # (2, 3) m: p_contact - p_base in the base frame
+    # rolling contact point only (None for "sole"): toe weight (2,) and p_toe - p_heel (2, 3), world axes
+    toe_weight: np.ndarray | None = None
+    toe_minus_heel: np.ndarray | None = None
 
 
 def quat_to_matrix(quat_wxyz: np.ndarray) -> np.ndarray:
@@ -158,5 +163,7 @@ class LegKinematics:
         w_toe = [toe_weight(position[2 * f, 2], position[2 * f + 1, 2], self.blend_width) for f in range(2)]
         weights = np.array([[[w_toe[0]], [1.0 - w_toe[0]]], [[w_toe[1]], [1.0 - w_toe[1]]]])  # (2 feet, 2 points, 1)
         blended = (np.stack([p_body, position, velocity]).reshape(3, 2, 2, 3) * weights).sum(axis=2)  # (3, 2, 3)
+        toe_minus_heel = position[0::2] - position[1::2]  # rows [toe, heel, toe, heel] before the blend
         position_body, position, velocity = blended
-        return FeetKinematics(position=position, velocity=velocity, heading=heading, position_body=position_body)
+        return FeetKinematics(position=position, velocity=velocity, heading=heading, position_body=position_body,
+                              toe_weight=np.array(w_toe), toe_minus_heel=toe_minus_heel)

@@ -2,10 +2,11 @@
 
 A PRESCRIBED base motion (analytic position, velocity, acceleration, ZYX Euler angles and
 their rates) with alternating single-support stance feet fixed and level on the ground
-(or sliding: a slip), swing feet on smooth arcs between footholds, and joint angles from
-numerical leg IK on the same MJCF (toe and heel positions: foot position, yaw and zero
-pitch). The sensors are then exact: IMU orientation and gyro from the analytic attitude,
-accelerometer = R^T (a - g), joint velocities by second-order finite differences of q.
+(or sliding: a slip; or rolling onto the toe in late stance: heel_off), swing feet on
+smooth arcs between footholds, and joint angles from numerical leg IK on the same MJCF
+(toe and heel positions: foot position, yaw and pitch). The sensors are then exact: IMU
+orientation and gyro from the analytic attitude, accelerometer = R^T (a - g), joint
+velocities by second-order finite differences of q.
 """
 
 from __future__ import annotations
@@ -39,6 +40,9 @@ class WalkSpec:
     swing_height: float = 0.06
     slip_step: int = -1  # index of the step whose stance foot slides (-1: none)
     slip_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)  # world, m/s, during that stance
+    # toe-down pitch (rad) a stance foot reaches at lift-off, rolling about its fixed toe over the
+    # second half of the stance; the swing levels it out again (0: feet stay level)
+    heel_off: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -104,20 +108,46 @@ def _slip(spec: WalkSpec, k: int, u: float) -> np.ndarray:
     return np.asarray(spec.slip_velocity) * u * spec.step_duration
 
 
-def foot_pose(spec: WalkSpec, foot: int, t: float) -> tuple[np.ndarray, float]:
-    """World sole position (3,) and yaw (rad) of foot 0 (right) or 1 (left) at time t; the
-    foot stays level (zero pitch) throughout, flat on the ground in stance."""
+def smoothstep(u: float) -> float:
+    """0 -> 1 on [0, 1] with zero end slopes (clipped outside)."""
+    u = min(max(u, 0.0), 1.0)
+    return 3 * u**2 - 2 * u**3
+
+
+def stance_pitch(spec: WalkSpec, u: float) -> float:
+    """Toe-down foot pitch (rad) at the stance fraction u: level, then rolling onto the toe."""
+    return spec.heel_off * smoothstep(2.0 * u - 1.0)
+
+
+def _rolled_sole(toe: np.ndarray, yaw: float, pitch: float, half_length: float) -> np.ndarray:
+    """Mid-sole point (3,) of a foot pitched toe-down by `pitch` about its toe point."""
+    return toe - half_length * np.array([np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), -np.sin(pitch)])
+
+
+def foot_pose(spec: WalkSpec, foot: int, t: float, half_length: float = 0.075) -> tuple[np.ndarray, float, float]:
+    """World mid-sole position (3,), yaw and toe-down pitch (rad) of foot 0 (right) or 1 (left)
+    at time t: flat on the foothold in stance (plus any slip), rolling about the toe at the
+    end of stance if spec.heel_off, on a smooth arc (levelling out) in swing."""
     k = int(np.floor(t / spec.step_duration))
     u = t / spec.step_duration - k
     if k % 2 == foot:  # stance: on the foothold (plus any slip)
         point, yaw = _foothold(spec, k)
-        return point + _slip(spec, k, u), yaw
+        point = point + _slip(spec, k, u)
+        pitch = stance_pitch(spec, u)
+        if pitch == 0.0:
+            return point, yaw, 0.0
+        toe = point + half_length * np.array([np.cos(yaw), np.sin(yaw), 0.0])
+        return _rolled_sole(toe, yaw, pitch, half_length), yaw, pitch
     start, yaw0 = _foothold(spec, k - 1)
     start = start + _slip(spec, k - 1, 1.0)
+    if spec.heel_off:
+        toe = start + half_length * np.array([np.cos(yaw0), np.sin(yaw0), 0.0])
+        start = _rolled_sole(toe, yaw0, spec.heel_off, half_length)
     target, yaw1 = _foothold(spec, k + 1)
-    s = 3 * u**2 - 2 * u**3  # smooth 0 -> 1 with zero end velocities
+    s = smoothstep(u)
     lift = 16.0 * spec.swing_height * u**2 * (1 - u) ** 2  # 0 at both ends, swing_height mid-swing
-    return start + s * (target - start) + np.array([0.0, 0.0, lift]), yaw0 + s * (yaw1 - yaw0)
+    pose = start + s * (target - start) + np.array([0.0, 0.0, lift])
+    return pose, yaw0 + s * (yaw1 - yaw0), spec.heel_off * (1.0 - s)
 
 
 def foot_position(spec: WalkSpec, foot: int, t: float) -> np.ndarray:
@@ -125,9 +155,10 @@ def foot_position(spec: WalkSpec, foot: int, t: float) -> np.ndarray:
     return foot_pose(spec, foot, t)[0]
 
 
-def toe_heel_targets(sole: np.ndarray, yaw: float, half_length: float) -> np.ndarray:
-    """Toe and heel points (2, 3) of a level foot whose mid-sole is at `sole` with heading yaw."""
-    along = half_length * np.array([np.cos(yaw), np.sin(yaw), 0.0])
+def toe_heel_targets(sole: np.ndarray, yaw: float, half_length: float, pitch: float = 0.0) -> np.ndarray:
+    """Toe and heel points (2, 3) of a foot whose mid-sole is at `sole`, heading yaw, pitched
+    toe-down by `pitch`."""
+    along = half_length * np.array([np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), -np.sin(pitch)])
     return np.stack([sole + along, sole - along])
 
 
@@ -165,9 +196,9 @@ def generate_walk(spec: WalkSpec, kin: LegKinematics, q_ref: np.ndarray) -> Synt
         mujoco.mju_mat2Quat(quat[i], rot.ravel())
         gyro[i] = omega
         accel[i] = rot.T @ (a - GRAVITY)  # accelerometer: specific force in the body frame
-        poses = [foot_pose(spec, f, ti) for f in range(2)]
+        poses = [foot_pose(spec, f, ti, half) for f in range(2)]
         feet[i] = [pose[0] for pose in poses]
-        targets = np.concatenate([toe_heel_targets(point, yaw, half) for point, yaw in poses])
+        targets = np.concatenate([toe_heel_targets(point, yaw, half, pitch) for point, yaw, pitch in poses])
         q_prev = solve_leg_ik(kin, (targets - p) @ rot, q_prev)  # targets R^T (p - p_b), base frame
         q[i], pos[i], vel[i] = q_prev, p, v
     qd = np.gradient(q, spec.dt, axis=0, edge_order=2)
