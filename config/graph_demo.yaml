@@ -11,9 +11,16 @@
 #   policy           autostart none: the driver requests policy/stand once every input is
 #                    flowing, so the first target (which releases the harness) never
 #                    answers inputs that were stamped before /clock arrived.
+#   hil_sim, motor_bridge  (bridge can) timing_mode lockstep: hardware in the loop paced by the
+#                    bus, one bridge period of physics per command cycle, held at the
+#                    policy's last target plus one period; so the whole can graph runs on
+#                    the simulator's /clock too (use_sim_time can: true, unlike graph.yaml's
+#                    robot-like wall time). Sensors at 100 Hz: the odom-triggered planner
+#                    and the gait_phase-triggered policy then tick once per policy period,
+#                    as in the sim bridge's lockstep. Real time needs more than 2 cores here.
 bridge: sim
 state_source: estimator
-use_sim_time: {sim: true, can: false}
+use_sim_time: {sim: true, can: true}
 namespace: ""
 nodes:
   - name: sim_bridge
@@ -35,12 +42,16 @@ nodes:
     params: [mujoco_sim_bridge.yaml]
     bridge: can
     use_sim_time: false
-    parameters: {actuation: can_emulator, timing_mode: realtime}
+    parameters: {actuation: can_emulator, timing_mode: lockstep, lockstep_timeout: 2.0, sensor_rate: 100.0}
   - name: motor_bridge
     package: motor_bridge
     executable: motor_bridge
     params: [motor_bridge.yaml]
     bridge: can
+    # its timeouts are on the wall clock (a hardware driver), and lockstep runs at about a
+    # fifth of real time here: 2 s without joint_targets means a dead policy (as the
+    # simulator's lockstep_timeout), 0.5 s without a reply a dead emulator
+    parameters: {target_timeout: 2.0, motor_timeout: 0.5}
   - name: state_estimator
     package: state_estimator
     executable: state_estimator

@@ -94,3 +94,69 @@ def test_rotor_dynamics_settle_at_the_commanded_position() -> None:
         t += 0.001
     assert emu.source.positions()[0] == pytest.approx(0.3, abs=2e-3)
     assert np.all(emu.source.positions()[1:] == 0.0)  # the other motors were never enabled
+
+
+def _wait_for(condition, timeout: float = 2.0) -> bool:
+    import time
+
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if condition():
+            return True
+        time.sleep(0.002)
+    return condition()
+
+
+def test_paced_loop_steps_one_bridge_period_per_complete_cycle_and_idles_forward(virtual_map) -> None:
+    """Lockstep hardware in the loop: physics per command cycle (2 steps of 1 ms for a 500 Hz
+    bridge), none while the gate is shut (those cycles are not banked), idle_steps after the
+    idle timeout whatever the gate says; the firmware watchdog counts simulated time."""
+    import threading
+
+    from motor_bridge.runner import PacedEmulatorLoop, Pacing
+
+    mmap = virtual_map(load_motor_map(robot=load_robot_config()))
+    emu = MotorEmulator.with_rotors(mmap)
+    host = {n: open_bus(b) for n, b in mmap.buses.items()}
+    served = {n: open_bus(b, mirrored=True) for n, b in mmap.buses.items()}
+    gate = {"open": True}
+    steps = {"n": 0}
+    pacing = Pacing(steps_per_cycle=2, frames_per_cycle=len(mmap.motors), may_step=lambda: gate["open"],
+                    idle_timeout=0.4, idle_steps=10)
+    loop = PacedEmulatorLoop(emu, served, 0.001, lambda: 0.001 * steps["n"], pacing,
+                             after_step=lambda: steps.__setitem__("n", steps["n"] + 1))
+    stop = threading.Event()
+    thread = threading.Thread(target=loop.run, args=(stop,), daemon=True)
+
+    def send_cycle() -> None:
+        for spec in mmap.motors:
+            host[spec.bus].send(can.Message(arbitration_id=spec.can_id, is_extended_id=False, data=command(0.0, 0.0)))
+
+    def replies() -> int:
+        n = 0
+        for bus in host.values():
+            while bus.recv(timeout=0.0) is not None:
+                n += 1
+        return n
+
+    try:
+        thread.start()
+        answered = 0
+        for k in range(3):
+            send_cycle()
+            assert _wait_for(lambda k=k: loop.steps == 2 * (k + 1)), loop.steps
+            answered += replies()
+        assert answered == 3 * len(mmap.motors) and loop.gated_cycles == 0 and loop.idle_advances == 0
+        gate["open"] = False
+        for _ in range(3):
+            send_cycle()
+            assert _wait_for(lambda: replies() > 0)  # still answered at once
+        assert _wait_for(lambda: loop.gated_cycles == 3) and loop.steps == 6
+        assert _wait_for(lambda: loop.steps == 16, timeout=1.5)  # idle: 10 steps after 0.4 s
+        assert loop.idle_advances == 1
+        assert steps["n"] == loop.steps  # after_step ran once per physics step
+    finally:
+        stop.set()
+        thread.join(timeout=1.0)
+        for bus in [*host.values(), *served.values()]:
+            bus.shutdown()

@@ -10,6 +10,7 @@ import yaml
 
 from humanoid_common.robot import load_robot_config
 from motor_bridge.motor_map import (
+    bridge_rate,
     joint_to_raw_positions,
     load_motor_map,
     raw_to_joint_positions,
@@ -103,3 +104,14 @@ def test_missing_joint_is_rejected(tmp_path: Path) -> None:
     del params["motors"]["left_ankle"]
     with pytest.raises(ValueError, match="differ from robot joints"):
         load_motor_map(_write(tmp_path, params), ROBOT)
+
+
+def test_bridge_rate_is_read_from_the_same_file(tmp_path: Path) -> None:
+    """Lockstep hardware in the loop steps 1 / (rate * dt) physics steps per bus cycle."""
+    assert bridge_rate() == 500.0
+    params = read_parameters()
+    params["rate"] = 250.0
+    assert bridge_rate(_write(tmp_path, params)) == 250.0
+    params["rate"] = 0.0
+    with pytest.raises(ValueError, match="rate must be > 0"):
+        bridge_rate(_write(tmp_path, params))

@@ -122,20 +122,21 @@ def _trigger(mon: DemoMonitor, service: str) -> tuple[bool, str]:
 def test_ten_second_walk_through_the_can_path(tmp_path: Path) -> None:
     """Issue 8 item 5: the closed-loop walk of test_walk_demo, but through motor_bridge and emulated motors.
 
-    config/graph.yaml with --bridge can: hil_sim (sim_bridge, actuation can_emulator, real time) and
-    motor_bridge in place of the simulator's PD, so the policy's targets reach the joints
-    with the protocol's quantisation and the bus latency. Real time, not lockstep: the bus
-    and the firmware watchdog run on the wall clock, so this needs a real-time factor near
-    1 (check the simulator's diagnostics when it fails on a busy machine).
+    config/graph_demo.yaml with bridge can: hil_sim (sim_bridge, actuation can_emulator,
+    lockstep: one bridge period of physics per command cycle of the bus, held at the
+    policy's last target plus a period) and motor_bridge in place of the simulator's PD, so
+    the policy's targets reach the joints with the protocol's quantisation and the bus
+    latency. Lockstep, because the realtime can graph needs more than this machine's 2
+    cores (it tripped on 56 ms old inputs within 0.5 s, idle machine, 2026-12-13).
     """
     from humanoid_common.demo_report import metrics
     from humanoid_common.walk_demo import drive, parse_segments, wait_for_graph
 
     config = private_motor_config(tmp_path, target_timeout=0.3)  # a starved test publisher must not damp it
-    graph = load_graph(bridge="can", overrides={
-        # autostart none (as graph_demo.yaml): stand and walk are requested once the motors are active
-        "policy": {"policy_path": str(WALK_POLICY), "autostart": "none"}, "motor_bridge": {"config_file": str(config)},
+    graph = load_graph(config_dir() / "graph_demo.yaml", bridge="can", overrides={
+        "policy": {"policy_path": str(WALK_POLICY)}, "motor_bridge": {"config_file": str(config)},
         "hil_sim": {"motor_config_file": str(config)}})
+    assert graph.use_sim_time
     domain = next_domain_id()
     procs = {n.name: NodeProcess(n.package, n.executable, domain, tmp_path,
                                  args=n.ros_args(graph.namespace, graph.use_sim_time)) for n in graph.nodes}
@@ -150,10 +151,9 @@ def test_ten_second_walk_through_the_can_path(tmp_path: Path) -> None:
         assert mon.request("stand")[0]
         assert _trigger(mon, "sim/release")[0]  # no joint_targets reach the simulator to release it
         assert mon.request("walk")[0]
-        walk_start = time.time()  # the sensors are stamped on wall time in this graph (like a robot)
         outcome = drive(mon, running, parse_segments("1:0,10:0.5"))  # type: ignore[arg-type]
         assert outcome.code == EXIT_OK, outcome.summary
-        m = metrics(mon.rec, walk_start)
+        m = metrics(mon.rec, outcome.sim_time_start)
         assert m["distance_walked"] == pytest.approx(m["distance_commanded"], rel=0.2), m
     finally:
         mon.close()

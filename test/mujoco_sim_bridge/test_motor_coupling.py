@@ -201,11 +201,12 @@ def test_simulator_watchdog_is_off_with_external_torques() -> None:
     np.testing.assert_array_equal(Simulator(ROBOT).model.actuator_biasprm[:, 2], -ROBOT.kd)
 
 
-def test_can_emulator_actuation_needs_realtime_and_a_known_name() -> None:
+def test_can_emulator_actuation_needs_realtime_or_lockstep_and_a_known_name() -> None:
     cfg = node_config_from_params({"actuation": "can_emulator"})
     assert cfg.actuation == "can_emulator" and cfg.timing_mode == "realtime"
-    with pytest.raises(ValueError, match="realtime"):
-        node_config_from_params({"actuation": "can_emulator", "timing_mode": "lockstep"})
+    assert node_config_from_params({"actuation": "can_emulator", "timing_mode": "lockstep"}).timing_mode == "lockstep"
+    with pytest.raises(ValueError, match="realtime or lockstep"):
+        node_config_from_params({"actuation": "can_emulator", "timing_mode": "fast"})
     with pytest.raises(ValueError, match="actuation"):
         node_config_from_params({"actuation": "magic"})
 

@@ -49,3 +49,16 @@ def test_stamped_history_pairs_by_stamp_not_by_arrival() -> None:
     assert history.newest_stamp == 1.03  # what the node checks the next sample's order against
     history.clear()
     assert history.at(1.0) is None and history.newest_stamp is None
+
+
+def test_a_second_sample_at_the_newest_stamp_replaces_it() -> None:
+    """motor_bridge publishes every bus cycle; in lockstep /clock may not have moved between two."""
+    history: StampedHistory[str] = StampedHistory(3)
+    history.add(1.00, "a")
+    history.add(1.01, "b")
+    history.add(1.01, "b2")
+    assert history.at(1.01) == (1.01, "b2")
+    assert history.at(1.005) == (1.00, "a")  # the earlier sample is kept
+    history.add(1.02, "c")
+    history.add(1.03, "d")
+    assert history.at(1.0) == (1.01, "b2")  # the replacement did not take a slot

@@ -14,6 +14,7 @@ from pathlib import Path
 import can
 import numpy as np
 from rclpy._rclpy_pybind11 import RCLError
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -64,8 +65,12 @@ class MotorBridgeNode(Node):
             name = f"bridge/{what}"
             assert name in contract.SERVICES
             self.create_service(Trigger, name, lambda req, res, w=what: self._on_request(w, res))
-        self.create_timer(EVENT_PERIOD, self._forward_events)
-        self.create_timer(1.0 / contract.DIAGNOSTICS_RATE, self._report_counters)
+        # wall-clock timers: the bridge is a hardware driver (its core runs on time.monotonic);
+        # on a graph's /clock (lockstep hardware in the loop) sim-time timers would stall
+        # with the simulation, and with them the state changes on diagnostics
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(EVENT_PERIOD, self._forward_events, clock=wall)
+        self.create_timer(1.0 / contract.DIAGNOSTICS_RATE, self._report_counters, clock=wall)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run_can, name="can_loop", daemon=True)
         self._diag.report("ok", "disabled: motor_bridge started", rate=settings.rate,

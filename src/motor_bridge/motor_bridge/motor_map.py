@@ -176,6 +176,16 @@ def load_motor_map(path: Path | None = None, robot: RobotConfig | None = None) -
     return MotorMap(motors, buses, Transmission(robot.motor_from_joint), robot)
 
 
+def bridge_rate(path: Path | None = None) -> float:
+    """The bridge's command rate (Hz, parameter `rate`) from the same file as the motor map:
+    hardware in the loop in lockstep advances one bridge period of physics per cycle."""
+    path = path or config_file("motor_bridge.yaml")
+    rate = float(read_parameters(path).get("rate", 500.0))
+    if not (np.isfinite(rate) and rate > 0.0):
+        raise ValueError(f"{path}: rate must be > 0 Hz, got {rate}")
+    return rate
+
+
 def joint_to_raw_positions(mmap: MotorMap, q: np.ndarray) -> np.ndarray:
     """Joint angles (rad, joint order) -> protocol positions per motor."""
     m = mmap.transmission.to_motor(q)

@@ -115,6 +115,25 @@ class BridgeLoop:
                 time.sleep(-lag)
 
 
+@dataclass(frozen=True)
+class Pacing:
+    """Physics paced by the bus rather than the wall clock (hardware in the loop in lockstep).
+
+    Every complete command cycle (a frame for each motor) advances steps_per_cycle physics
+    steps, while may_step() allows it (the simulator holds time at the policy's last target
+    plus one period, as the internal-PD lockstep does; it waives that once the policy has
+    been silent too long). Nothing stays frozen: with no step for idle_timeout wall seconds
+    (a disabled or dead bridge, a robot still held) idle_steps are taken anyway, so the
+    firmware watchdog acts in simulated time as it would on the robot.
+    """
+
+    steps_per_cycle: int
+    frames_per_cycle: int
+    may_step: Callable[[], bool]
+    idle_timeout: float  # wall s without a step before idle_steps are taken anyway
+    idle_steps: int  # one policy period, as the internal-PD lockstep advances a held robot
+
+
 class EmulatorLoop:
     """Serves emulated motors: answers each frame at once, steps the shafts at a fixed dt."""
 
@@ -171,3 +190,45 @@ class EmulatorLoop:
                     self.dropped_steps += round((now - next_step) / self.dt)
                     next_step = now
             wait_readable(buses, max(0.0, min(next_step - self.clock(), 0.002)))
+
+
+class PacedEmulatorLoop(EmulatorLoop):
+    """EmulatorLoop whose physics advances per command cycle (Pacing); its clock is the
+    simulated time, so the firmware's 25 ms watchdog counts simulated time."""
+
+    def __init__(self, emulator: MotorEmulator, buses: dict[str, can.BusABC], dt: float,
+                 sim_clock: Callable[[], float], pacing: Pacing, lock: threading.Lock | None = None,
+                 after_step: Callable[[], None] | None = None) -> None:
+        super().__init__(emulator, buses, dt, sim_clock, lock, after_step)
+        self.pacing = pacing
+        self.gated_cycles = 0  # complete cycles that found the simulation waiting for the policy
+        self.idle_advances = 0  # cycles stepped by the idle timeout
+
+    def _step(self, steps: int) -> None:
+        with self.lock:
+            for _ in range(steps):
+                self.emulator.step(self.clock(), self.dt)
+                self.steps += 1
+                if self.after_step is not None:
+                    self.after_step()
+
+    def run(self, stop: threading.Event) -> None:
+        """Until stop: answer frames at once; step physics per complete cycle (see Pacing)."""
+        frames, last_advance = 0, time.monotonic()
+        buses = list(self.buses.values())
+        while not stop.is_set():
+            with self.lock:
+                frames += self.serve_once()
+            if frames >= self.pacing.frames_per_cycle:
+                # cycles that arrive while the policy is behind do not turn into simulated time later
+                frames = 0
+                if self.pacing.may_step():
+                    self._step(self.pacing.steps_per_cycle)
+                    last_advance = time.monotonic()
+                else:
+                    self.gated_cycles += 1
+            if time.monotonic() - last_advance >= self.pacing.idle_timeout:
+                self.idle_advances += 1
+                self._step(self.pacing.idle_steps)
+                last_advance = time.monotonic()
+            wait_readable(buses, 0.002)

@@ -33,7 +33,7 @@ PARAMETER_DEFAULTS: dict[str, Any] = {
     "model_path": "",  # MJCF override; empty: robot.yaml's model
     "viewer": False,  # open mujoco.viewer when a DISPLAY exists
     "record_path": "",  # .npz of qpos at 30 Hz written at shutdown (for `render --qpos`)
-    "actuation": "internal_pd",  # internal_pd | can_emulator (hardware in the loop, realtime only)
+    "actuation": "internal_pd",  # internal_pd | can_emulator (hardware in the loop, realtime or lockstep)
     "motor_config_file": "",  # can_emulator: the motor map; empty: config/motor_bridge.yaml
     "imu.seed": 0,
     "imu.gyro_noise_std": 0.0,  # rad/s, white noise per axis
@@ -118,9 +118,9 @@ def node_config_from_params(params: dict[str, Any]) -> NodeConfig:
         raise ValueError(f"timing_mode {p['timing_mode']!r} not in {TIMING_MODES}")
     if p["actuation"] not in ACTUATIONS:
         raise ValueError(f"actuation {p['actuation']!r} not in {ACTUATIONS}")
-    if p["actuation"] == "can_emulator" and p["timing_mode"] != "realtime":
-        # the motor bridge and the firmware watchdog run on the wall clock
-        raise ValueError(f"actuation can_emulator needs timing_mode realtime (got {p['timing_mode']!r})")
+    if p["actuation"] == "can_emulator" and p["timing_mode"] == "fast":
+        # the bus paces the physics: on the wall clock (realtime) or per command cycle (lockstep)
+        raise ValueError("actuation can_emulator needs timing_mode realtime or lockstep (got 'fast')")
     terrain_kwargs = {
         f.name: _typed(f"terrain.{f.name}", p[f"terrain.{f.name}"], type(f.default)) for f in fields(TerrainConfig)
     }

@@ -29,7 +29,7 @@ import numpy as np
 
 from motor_bridge.emulator import MotorEmulator
 from motor_bridge.motor_map import MotorMap
-from motor_bridge.runner import EmulatorLoop
+from motor_bridge.runner import EmulatorLoop, PacedEmulatorLoop, Pacing
 from motor_bridge.transport import open_bus
 from mujoco_sim_bridge.simulator import FREE_NQ, FREE_NV, Simulator
 
@@ -100,7 +100,9 @@ class HilLoop:
     """
 
     def __init__(self, sim: Simulator, mmap: MotorMap, after_step: Callable[[], None] | None = None,
-                 reply_length: int = 6) -> None:
+                 reply_length: int = 6, pacing: Pacing | None = None) -> None:
+        """pacing None: physics at 1 kHz of wall time (realtime); a Pacing: physics per
+        command cycle, on the simulation's own clock (lockstep)."""
         check_emulated_buses(mmap)
         self.emulator = coupled_emulator(sim, mmap, reply_length)
         self.buses: dict[str, can.BusABC] = {}
@@ -111,8 +113,10 @@ class HilLoop:
             self.close()
             raise
         self.lock = threading.Lock()
-        self.loop = EmulatorLoop(self.emulator, self.buses, dt=float(sim.model.opt.timestep),
-                                 lock=self.lock, after_step=after_step)
+        dt = float(sim.model.opt.timestep)
+        self.loop: EmulatorLoop = (
+            EmulatorLoop(self.emulator, self.buses, dt=dt, lock=self.lock, after_step=after_step) if pacing is None
+            else PacedEmulatorLoop(self.emulator, self.buses, dt, lambda: sim.time, pacing, self.lock, after_step))
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self.loop.run, args=(self._stop,), name="hil", daemon=True)
 

@@ -16,9 +16,13 @@ Actuation (parameter actuation):
   internal_pd   the MJCF's actuators run the joint PD from joint_targets (the default).
   can_emulator  hardware in the loop (motor_coupling.py): emulated motor controllers on
                 the emulator side of the motor map's CAN buses compute the torques and a
-                thread steps physics at 1 kHz of wall time (realtime only). No
-                joint_targets subscription, no joint_states, no bridge/damp: motor_bridge
-                owns those, as on the robot. The harness lets go on sim/release.
+                thread steps physics: at 1 kHz of wall time (realtime, sensors stamped
+                with the system clock like a hardware driver's), or per command cycle of
+                the bus (lockstep: one bridge period of physics per cycle, held at the
+                policy's last joint_targets stamp plus one period; sim-time stamps). No
+                joint_states and no bridge/damp: motor_bridge owns those, as on the
+                robot; joint_targets are read (lockstep) only for their stamps. The
+                harness lets go on sim/release.
 """
 
 from __future__ import annotations
@@ -68,6 +72,8 @@ class SimBridgeNode(Node):
         self._hil: Any = None
         self._sim_lock: AbstractContextManager[Any] = contextlib.nullcontext()
         self._hil_steps = 0
+        self._last_target_stamp = -1.0  # s of sim time (lockstep hardware in the loop: pacing)
+        self._last_target_wall = time.monotonic()
         if self.cfg.actuation == "can_emulator":
             self._hil = self._make_hil()
             self._sim_lock = self._hil.lock
@@ -89,6 +95,8 @@ class SimBridgeNode(Node):
 
         if self._hil is None:
             ros_io.make_subscription(self, "joint_targets", self._on_targets)
+        elif self.cfg.timing_mode == "lockstep":
+            ros_io.make_subscription(self, "joint_targets", self._on_hil_target)
         ros_io.make_subscription(self, "sim/push", self._on_push)
         self.create_service(Trigger, "sim/release", self._srv(self.sim.release, "released"))
         self.create_service(Trigger, "sim/reset", self._srv(self.sim.reset, "reset to the harness at q_ref"))
@@ -105,14 +113,21 @@ class SimBridgeNode(Node):
 
     def _make_hil(self) -> Any:
         """The coupled motor emulator on the emulator side of the motor map's buses (not started)."""
-        from motor_bridge.motor_map import load_motor_map
+        from motor_bridge.motor_map import bridge_rate, load_motor_map
+        from motor_bridge.runner import Pacing
         from mujoco_sim_bridge.motor_coupling import HilLoop, check_emulated_buses
 
         path = Path(self.cfg.motor_config_file) if self.cfg.motor_config_file else None
         mmap = load_motor_map(path, self.robot)
         check_emulated_buses(mmap)
+        pacing = None
+        if self.cfg.timing_mode == "lockstep":
+            rate = bridge_rate(path)
+            pacing = Pacing(steps_per_cycle=max(1, round(1.0 / (rate * self.robot.physics_dt))),
+                            frames_per_cycle=len(mmap.motors), may_step=self._hil_may_step,
+                            idle_timeout=self.cfg.lockstep_timeout, idle_steps=self.sim.steps_per_policy)
         try:
-            hil = HilLoop(self.sim, mmap, after_step=self._after_hil_step)
+            hil = HilLoop(self.sim, mmap, after_step=self._after_hil_step, pacing=pacing)
         except Exception as err:  # can.CanError or OSError: a port taken, an interface missing
             raise ValueError(f"cannot open the emulator side of the CAN buses {sorted(mmap.buses)}: {err}") from err
         self.get_logger().info(
@@ -212,6 +227,20 @@ class SimBridgeNode(Node):
                     raise
                 # SIGINT/SIGTERM shut the context down under this thread: a normal stop
 
+    def _on_hil_target(self, msg: JointState) -> None:
+        """Lockstep hardware in the loop: a target's stamp lets physics run one period past it."""
+        self._last_target_stamp = max(self._last_target_stamp, msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        self._last_target_wall = time.monotonic()
+
+    def _hil_may_step(self) -> bool:
+        """Emulator thread: may a command cycle advance physics? Not past the policy's last
+        target plus one period; after lockstep_timeout of silence from a released robot's
+        policy, yes (a dead policy must not freeze the simulation, as in lockstep)."""
+        if self.sim.time + 1e-9 < self._last_target_stamp + self.robot.policy_dt:
+            return True
+        silent = time.monotonic() - self._last_target_wall >= self.cfg.lockstep_timeout
+        return silent and self.sim.state is not SimState.HELD
+
     def _wall_stamp(self) -> Any:
         """System time (what the node clock gives without use_sim_time, as the can graph runs)."""
         return self.get_clock().now().to_msg()
@@ -227,9 +256,9 @@ class SimBridgeNode(Node):
         t = self.sim.time
         stamp = messages.sim_stamp(t)
         self._pubs["clock"].publish(messages.clock_msg(stamp))
-        if self._hil is not None:
-            # the can graph runs on wall time like the robot: stamp the sensors the way a
-            # hardware driver does (the estimator checks imu against joint_states stamps)
+        if self._hil is not None and self.cfg.timing_mode == "realtime":
+            # the realtime can graph runs on wall time like the robot: stamp the sensors the way
+            # a hardware driver does (the estimator checks imu against joint_states stamps)
             stamp = self._wall_stamp()
         if "joint_states" in self._pubs:  # not with can_emulator: motor_bridge publishes them
             joints = self.sim.joint_state()

@@ -209,7 +209,10 @@ class StateEstimatorNode(Node):
     # --- callbacks -------------------------------------------------------------------------
     def _on_joints(self, msg: Any) -> None:
         stamp = stamp_to_sec(msg.header.stamp)
-        problem = stamp_problem(stamp, self._joints.newest_stamp, self._now(), self._p["max_stamp_age"])
+        # the same stamp again is a newer reading of that instant (motor_bridge publishes each
+        # bus cycle, stamped with a /clock that lockstep may not have advanced): it replaces
+        newest = self._joints.newest_stamp
+        problem = stamp_problem(stamp, None if stamp == newest else newest, self._now(), self._p["max_stamp_age"])
         if problem:
             self._reject("joint_states", problem)
             return

@@ -70,7 +70,11 @@ class StampedHistory(Generic[T]):
         self._values: list[T] = []
 
     def add(self, stamp: float, value: T) -> None:
-        """Append a sample (stamps increase: the caller rejects out-of-order ones)."""
+        """Append a sample (stamps increase: the caller rejects out-of-order ones); a sample
+        with the newest stamp again replaces it (a later message about the same instant)."""
+        if self._stamps and stamp == self._stamps[-1]:
+            self._values[-1] = value
+            return
         self._stamps.append(stamp)
         self._values.append(value)
         if len(self._stamps) > self.size:
