@@ -22,7 +22,14 @@ from humanoid_common.demo_monitor import DemoMonitor, Recording, fall_reason, pr
 from humanoid_common.graph import load_graph
 from humanoid_common.paths import config_dir
 from humanoid_common.testing import NodeProcess, next_domain_id
-from humanoid_common.walk_demo import DEMO_SEGMENTS, Segment, command_at, parse_segments, wait_for_graph
+from humanoid_common.walk_demo import (
+    DEMO_SEGMENTS,
+    Segment,
+    command_at,
+    parse_segments,
+    policy_fallback,
+    wait_for_graph,
+)
 
 COMMITTED_POLICY = Path(__file__).resolve().parents[2] / "src/rl_locomotion_policy/policies/walk/policy.pt"
 # WALK_TEST_POLICY=/path/policy.pt runs the walk test on an exported checkpoint instead
@@ -57,6 +64,17 @@ def test_command_script_turns_the_direction_and_ends_at_zero() -> None:
     assert math.atan2(vy, vx) == pytest.approx(math.pi / 4) and math.hypot(vx, vy) == pytest.approx(1.0)
     assert command_at(DEMO_SEGMENTS, 100.0) == (0.0, 0.0)
     assert parse_segments("2:0,10:0.5") == (Segment("segment 0", 2.0, 0.0), Segment("segment 1", 10.0, 0.5))
+
+
+def test_the_demo_falls_back_to_the_in_training_policy_only_without_a_walking_one(tmp_path: Path) -> None:
+    (tmp_path / "in_training").mkdir()
+    (tmp_path / "in_training" / "policy.pt").write_bytes(b"x")
+    assert policy_fallback([], tmp_path) == tmp_path / "in_training" / "policy.pt"
+    assert policy_fallback(["policy.policy_path=/my/policy.pt"], tmp_path) is None  # the user's choice wins
+    (tmp_path / "walk").mkdir()
+    (tmp_path / "walk" / "policy.pt").write_bytes(b"x")
+    assert policy_fallback([], tmp_path) is None  # the committed walking policy is the node's default
+    assert policy_fallback([], tmp_path / "nowhere") is None
 
 
 def test_fall_check_uses_height_and_tilt() -> None:

@@ -42,6 +42,9 @@ MIN_TRACKING_SHARE = 0.5  # walked / commanded distance below which the script w
 NO_POLICY_HINT = ("No trained walking policy is committed yet (src/rl_locomotion_policy/policies/walk/policy.pt): "
                   "export a checkpoint (python -m rl_locomotion_policy.export runs/<run>/model_<it>.pt --out DIR) "
                   "and pass --set policy.policy_path=DIR/policy.pt")
+# the source tree's policies: walk/ (the committed walking policy, the policy node's default)
+# and in_training/ (the training run's latest export, below the evaluation bar)
+POLICIES = Path(__file__).resolve().parents[3] / "src" / "rl_locomotion_policy" / "policies"
 # (topic, publisher expected) the driver waits for before it starts the policy
 FLOWING = ("clock", "ground_truth/odom", "odom", "gait_phase", "desired_steps")
 # recorded from before the release, so the bag replays the whole run (the estimator's inputs
@@ -282,17 +285,33 @@ def run(args: argparse.Namespace, domain_id: int) -> tuple[Outcome, DemoMonitor 
         mon.close()
 
 
+def policy_fallback(overrides: list[str], policies: Path = POLICIES) -> Path | None:
+    """The in-training policy, when no walking policy is committed and none was named."""
+    named = any(o.startswith("policy.policy_path=") for o in overrides)
+    candidate = policies / "in_training" / "policy.pt"
+    if named or (policies / "walk" / "policy.pt").is_file() or not candidate.is_file():
+        return None
+    return candidate
+
+
 def main(argv: list[str] | None = None) -> int:
     from humanoid_common.demo_report import render_video, write_report
 
     args = parse_args(argv)
     domain_id = int(os.environ.get("ROS_DOMAIN_ID", "7"))
     print(f"[walk_demo] output {args.out}, ROS_DOMAIN_ID {domain_id}", flush=True)
+    note = ""
+    fallback = policy_fallback(args.overrides)
+    if fallback is not None:
+        args.overrides.append(f"policy.policy_path={fallback}")
+        note = (f" [policy: {fallback}, the in-training policy: no walking policy is committed yet; it walks"
+                " slower than commanded, see docs/training.md]")
+        print(f"[walk_demo] no walking policy committed: running the in-training one ({fallback})", flush=True)
     outcome, mon = run(args, domain_id)
-    print(f"[walk_demo] {outcome.summary}", flush=True)
+    print(f"[walk_demo] {outcome.summary}{note}", flush=True)
     if mon is not None:
         video = render_video(args.out) if args.render and outcome.code != EXIT_GRAPH else None
-        report = write_report(args.out, mon.rec, outcome.summary, outcome.code, outcome.sim_time_start,
+        report = write_report(args.out, mon.rec, outcome.summary + note, outcome.code, outcome.sim_time_start,
                               [s.name for s in args.segments], video)
         print(f"[walk_demo] report {report}", flush=True)
     return outcome.code
