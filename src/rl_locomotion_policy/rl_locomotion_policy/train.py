@@ -114,7 +114,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.action_std is not None:
         set_action_std(runner, args.action_std)
     start = time.time()
-    runner.learn(num_learning_iterations=args.iterations, init_at_random_ep_len=args.resume is None)
+    # random episode phases on resume too: otherwise every environment resets in the same
+    # iteration (10 s episodes) and the batches see one episode phase at a time
+    runner.learn(num_learning_iterations=args.iterations, init_at_random_ep_len=True)
     record["wall_time_s"] = time.time() - start
     record["iterations_done"] = runner.current_learning_iteration + 1
     record["nan_resets"] = env.nan_resets
