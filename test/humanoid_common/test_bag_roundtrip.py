@@ -50,7 +50,7 @@ def bag_contents(path: Path) -> dict[str, list[tuple[int, bytes]]]:
 
 
 class RawSink:
-    """Raw subscriptions on the probe: bytes and arrival time per topic, plus /clock values."""
+    """Raw subscriptions on the probe: bytes and receive time (s) per topic, plus /clock values."""
 
     def __init__(self, probe, topics: dict[str, type]) -> None:  # type: ignore[no-untyped-def]
         from rosgraph_msgs.msg import Clock
@@ -58,9 +58,13 @@ class RawSink:
         from humanoid_common import ros_io
 
         self.got: dict[str, list[tuple[float, bytes]]] = {t: [] for t in topics}
+        # arrival = the middleware's receive time (ns, system clock), not the callback's: the
+        # pytest process holding the probe can stall for a few hundred ms (garbage collection
+        # with torch and MuJoCo loaded) and would then see a burst of late "arrivals"
         for topic, cls in topics.items():
             probe.node.create_subscription(
-                cls, topic, lambda data, t=topic: self.got[t].append((time.monotonic(), data)), RELIABLE, raw=True
+                cls, topic, lambda data, info, t=topic: self.got[t].append((1e-9 * info["received_timestamp"], data)),
+                RELIABLE, raw=True,
             )
         self.clock: list[int] = []
         probe.node.create_subscription(
@@ -73,9 +77,11 @@ class RawSink:
 
 
 def assert_timing(arrivals: list[float], log_times: list[int], rate: float) -> None:
-    """Each message's offset from the first matches the recorded offset / rate."""
-    pairs = zip(arrivals, log_times, strict=True)
-    errors = [abs((a - arrivals[0]) - (t - log_times[0]) / 1e9 / rate) for a, t in pairs]
+    """Each gap between consecutive messages matches the recorded gap / rate (median), none
+    is far off (max). Gaps rather than offsets from the first message: one stall of a loaded
+    machine then costs one gap, instead of shifting every later message."""
+    gaps = zip(zip(arrivals, arrivals[1:]), zip(log_times, log_times[1:]), strict=True)
+    errors = [abs((a1 - a0) - (t1 - t0) / 1e9 / rate) for (a0, a1), (t0, t1) in gaps]
     shown = [round(e, 3) for e in errors]
     assert statistics.median(errors) < MEDIAN_TOLERANCE_S, f"replay timing errors (s): {shown}"
     assert max(errors) < MAX_TOLERANCE_S, f"replay timing errors (s): {shown}"
