@@ -1,5 +1,6 @@
 """ament_python package rl_locomotion_policy; its parameter file comes from the repository's config/."""
 
+import os
 from glob import glob
 
 from setuptools import find_packages, setup
@@ -14,8 +15,8 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", sorted(glob(f"../../config/{PACKAGE}*.yaml"))),
-        # the committed, trained policy and its training record
-        (f"share/{PACKAGE}/policies/walk", sorted(glob("policies/walk/*"))),
+        # the committed, trained policy and its training record (files only: eval/ holds figures)
+        (f"share/{PACKAGE}/policies/walk", sorted(p for p in glob("policies/walk/*") if os.path.isfile(p))),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

@@ -37,11 +37,15 @@ REPLAYED = ("imu/data", "joint_states", "gait_phase")
 # covariance still converging, an IMU sample meeting a different joint sample when the two
 # topics arrive in the other order). Compared after SETTLE_S, velocities as they are,
 # positions as displacements from the first compared sample (x, y are unobservable, so an
-# early difference would stay), against tolerances 1.5-2 times the worst seen.
+# early difference would stay), against tolerances 1.5-2 times the worst seen. The position
+# difference grows with the distance walked (1.6-1.9 % of it with walk_v4; the faster
+# walk_v6 policy gave 1.8-2.1 cm over 1.05 m, and 0.031 m/s), so its tolerance is a share of
+# the span travelled.
 SETTLE_S = 0.5  # s of bag time after the first replayed IMU sample
 REPLAY_IMU_TIMEOUT = 0.5  # s, see below
-POSITION_TOLERANCE = 0.02  # m
-VELOCITY_TOLERANCE = 0.04  # m/s
+POSITION_TOLERANCE = 0.01  # m, plus POSITION_TOLERANCE_PER_M of the xy span travelled
+POSITION_TOLERANCE_PER_M = 0.03
+VELOCITY_TOLERANCE = 0.06  # m/s (worst seen 0.031, walk_v6)
 
 
 def _odom_rows(messages: list[Odometry]) -> dict[float, np.ndarray]:
@@ -108,4 +112,6 @@ def test_replayed_sensor_bag_reproduces_the_recorded_odometry(tmp_path: Path, st
     assert np.max(travelled) > 0.03, f"the recorded run hardly moved ({travelled} m): nothing to reproduce"
     print(f"replay: {len(common)} of {len(expected)} odom samples matched by stamp, xy span {travelled.round(3)} m, "
           f"worst position difference {worst_position:.2e} m, worst velocity difference {worst_velocity:.2e} m/s")
-    assert worst_position < POSITION_TOLERANCE and worst_velocity < VELOCITY_TOLERANCE
+    span = float(np.hypot(*travelled))
+    assert worst_position < POSITION_TOLERANCE + POSITION_TOLERANCE_PER_M * span, (worst_position, span)
+    assert worst_velocity < VELOCITY_TOLERANCE
