@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import statistics
 import time
 from pathlib import Path
@@ -80,7 +81,7 @@ def assert_timing(arrivals: list[float], log_times: list[int], rate: float) -> N
     """Each gap between consecutive messages matches the recorded gap / rate (median), none
     is far off (max). Gaps rather than offsets from the first message: one stall of a loaded
     machine then costs one gap, instead of shifting every later message."""
-    gaps = zip(zip(arrivals, arrivals[1:]), zip(log_times, log_times[1:]), strict=True)
+    gaps = zip(itertools.pairwise(arrivals), itertools.pairwise(log_times), strict=True)
     errors = [abs((a1 - a0) - (t1 - t0) / 1e9 / rate) for (a0, a1), (t0, t1) in gaps]
     shown = [round(e, 3) for e in errors]
     assert statistics.median(errors) < MEDIAN_TOLERANCE_S, f"replay timing errors (s): {shown}"
