@@ -32,6 +32,7 @@ from humanoid_common.bag_io import BagError, open_reader, read_messages
 from humanoid_common.contract import decode_gait_phase
 from humanoid_common.paths import config_file
 from humanoid_common.robot import load_robot_config
+from humanoid_common.ros_io import stamp_to_sec
 from state_estimator.kinematics import CONTACT_POINTS, LegKinematics, quat_to_matrix
 from state_estimator.trust import schedule_trust
 
@@ -63,11 +64,6 @@ class Streams:
     odom_pos: np.ndarray  # (O, 3)
 
 
-def _stamp(msg: object) -> float:
-    s = msg.header.stamp  # type: ignore[attr-defined]
-    return s.sec + 1e-9 * s.nanosec
-
-
 def read_streams(bag: Path, joint_names: tuple[str, ...]) -> Streams:
     """joint_states, ground_truth/odom, gait_phase and odom of a bag; BagError if one of the
     first three is missing."""
@@ -83,14 +79,16 @@ def read_streams(bag: Path, joint_names: tuple[str, ...]) -> Streams:
             if topic == "/joint_states":
                 m = deserialize_message(data, JointState)
                 index = [list(m.name).index(n) for n in joint_names]
-                joints.append((_stamp(m), [m.position[i] for i in index], [m.velocity[i] for i in index]))
+                t = stamp_to_sec(m.header.stamp)
+                joints.append((t, [m.position[i] for i in index], [m.velocity[i] for i in index]))
             elif topic == "/gait_phase":
                 gait.append(decode_gait_phase(list(deserialize_message(data, Float64MultiArray).data)))
             else:
                 m = deserialize_message(data, Odometry)
                 p, o = m.pose.pose.position, m.pose.pose.orientation
                 v, w = m.twist.twist.linear, m.twist.twist.angular
-                row = (_stamp(m), [p.x, p.y, p.z], [o.w, o.x, o.y, o.z], [v.x, v.y, v.z], [w.x, w.y, w.z])
+                t = stamp_to_sec(m.header.stamp)
+                row = (t, [p.x, p.y, p.z], [o.w, o.x, o.y, o.z], [v.x, v.y, v.z], [w.x, w.y, w.z])
                 (truth if topic == "/ground_truth/odom" else odom).append(row)
     finally:
         reader.close()
