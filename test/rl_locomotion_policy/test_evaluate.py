@@ -13,6 +13,7 @@ import pytest
 import torch
 
 from humanoid_common.robot import load_robot_config
+from lip_footstep_planner import lip
 from rl_locomotion_policy import eval_metrics as m
 from rl_locomotion_policy.env import StepTrackingEnv
 from rl_locomotion_policy.evaluate import (
@@ -124,6 +125,46 @@ def test_heading_follow_time() -> None:
     assert m.heading_follow_time(wobble, np.pi / 2, dt, 6.0, 0.3, 0.5) == pytest.approx(3.2)
     # wrap-around: yaw near -pi follows a target of +pi
     assert m.heading_follow_time(np.full(300, -3.1), np.pi, dt, 0.0, 0.3, 1.0) == 0.0
+
+
+def _lip_walk(om: float, steps: int, per: int, dtf: float, b: tuple[float, float], start_vel: np.ndarray,
+              theta: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """An exact LIP (eq. 1 in closed form: cosh/sinh) whose swing foot lands where eq. 7 and
+    11 send it at every step start. Returns CoM xy, CoM velocity (physics rate) and feet."""
+    c, cd, support = np.zeros(2), start_vel.astype(float), np.array([0.0, -0.15])
+    com, vel, feet = np.zeros((steps * per, 2)), np.zeros((steps * per, 2)), np.zeros((steps * per, 2, 2))
+    for n in range(steps):
+        stance = m.RIGHT if n % 2 == 0 else m.LEFT
+        xf = lip.final_capture_point(c + cd / om, support, om, TS)
+        target = lip.desired_step(xf, b[0], b[1], theta, n)
+        for k in range(per):
+            i = n * per + k
+            com[i], vel[i], feet[i, stance], feet[i, 1 - stance] = c, cd, support, target
+            r = c - support
+            c = support + r * np.cosh(om * dtf) + cd / om * np.sinh(om * dtf)
+            cd = r * om * np.sinh(om * dtf) + cd * np.cosh(om * dtf)
+        support = target
+    return com, vel, feet
+
+
+@pytest.mark.parametrize("theta", [0.0, 0.7])
+def test_capture_offsets_of_a_lip_that_steps_where_the_planner_says(theta: float) -> None:
+    """On an exact LIP the planner is deadbeat: from the second step on the step-start
+    capture offset is (b_x, b_y) of eq. 9, whatever the first step's velocity was."""
+    om, v, w, dtf, dtp = 4.0, 0.5, 0.3, 0.001, 0.01
+    per = round(TS / dtf)
+    b = m.lip_fixed_point_offset(v, w, om, TS)
+    growth = np.exp(om * TS)
+    np.testing.assert_allclose(b, [v * TS / (growth - 1), w / (growth + 1)])  # eq. 9 by hand
+    com, vel, feet = _lip_walk(om, 6, per, dtf, (b[0], b[1]), np.array([0.2, -0.5]), theta)
+    rate = round(dtp / dtf)
+    args = (com[::rate], vel[::rate], np.full(len(com) // rate, om), np.full(len(com) // rate, theta), feet,
+            dtp, dtf, TS)
+    later = m.step_start_capture_offsets(*args, t_min=TS)
+    assert later.shape == (5, 2)
+    np.testing.assert_allclose(later, np.tile(b, (5, 1)), atol=2e-4)
+    first = m.step_start_capture_offsets(*args, t_max=TS)
+    assert first.shape == (1, 2) and np.abs(first[0] - b).max() > 0.02  # the arbitrary start is not the LIP gait
 
 
 def test_survival_share() -> None:

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lip_footstep_planner import lip
+
 RIGHT, LEFT = 0, 1
 
 
@@ -169,3 +171,44 @@ def survival_share(fall_times: np.ndarray) -> float:
 def median_or_nan(values: np.ndarray) -> float:
     """np.median, NaN for an empty array."""
     return float(np.median(values)) if len(values) else float("nan")
+
+
+def step_start_capture_offsets(
+    com_xy: np.ndarray, com_vel: np.ndarray, omega: np.ndarray, heading: np.ndarray, feet_xy: np.ndarray,
+    dt_policy: float, dt_physics: float, step_duration: float, t_min: float = 0.0, t_max: float = np.inf,
+) -> np.ndarray:
+    """The capture point's offset from the support foot at the start of each step (m).
+
+    The planner (eq. 7) multiplies xi_0 - p by e^(omega T_s) ~ 4, so this offset decides how
+    far the swing target lands: on a LIP walking the commanded gait it equals the offsets
+    (b_x, b_y) of eq. 9 (lip_fixed_point_offset); every centimetre it is off moves the
+    target ~4 cm. com_xy, com_vel (S, 2) world, omega (S,) 1/s, heading (S,) rad: policy
+    rate, sample j at j dt_policy. feet_xy (T, 2, 2) [right, left] at the physics rate.
+    Step n starts at n T_s; its support foot is the right one for even n (gait schedule).
+    Returns (k, 2): (along the heading, across towards the swing foot's side) for the steps
+    starting in [t_min, t_max).
+    """
+    out = []
+    n_first = int(np.ceil(t_min / step_duration - 1e-9))
+    n = n_first
+    while n * step_duration < t_max:
+        j, i = round(n * step_duration / dt_policy), round(n * step_duration / dt_physics)
+        if j >= len(com_xy) or i >= len(feet_xy):
+            break
+        support = RIGHT if n % 2 == 0 else LEFT
+        xi = com_xy[j] + com_vel[j] / omega[j]  # eq. 2
+        d = xi - feet_xy[i, support]
+        c, s = np.cos(heading[j]), np.sin(heading[j])
+        toward_swing = 1.0 if support == RIGHT else -1.0  # the swing foot is on the left of a right support
+        out.append((c * d[0] + s * d[1], toward_swing * (-s * d[0] + c * d[1])))
+        n += 1
+    return np.array(out) if out else np.zeros((0, 2))
+
+
+def lip_fixed_point_offset(speed: float, width: float, omega: float, step_duration: float) -> np.ndarray:
+    """(b_x, b_y) of eq. 9 at dT = T_s: the step-start capture offset of a LIP that walks the
+    commanded gait periodically, since with xi_0 - p = b eq. 7 and 10 step
+    (e^(omega T) - 1) b_x = s_d forward and (e^(omega T) + 1) b_y = w_d sideways."""
+    b_x, b_y = lip.step_offsets(lip.step_length(speed, step_duration),
+                                lip.step_width(width, step_duration, step_duration), omega, step_duration)
+    return np.array([float(b_x), float(b_y)])

@@ -32,6 +32,7 @@ import numpy as np
 import torch
 
 from humanoid_common.robot import RobotConfig, load_robot_config
+from lip_footstep_planner.planner import PlannerConfig
 from rl_locomotion_policy import eval_metrics as m
 from rl_locomotion_policy.contract import PolicyContractError
 from rl_locomotion_policy.env import StepTrackingEnv
@@ -40,6 +41,7 @@ from rl_locomotion_policy.export import LoadedPolicy, load_policy
 from rl_locomotion_policy.observation import yaw_of
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]
+PLANNER_MIN_SPEED = PlannerConfig().min_speed  # the env's planner steps in place below it, m/s
 COMMITTED_POLICY = PACKAGE_ROOT / "policies" / "walk" / "policy.pt"
 
 
@@ -109,12 +111,16 @@ class Trace:
     base_xy: np.ndarray  # (E, S, 2) m
     base_vel: np.ndarray  # (E, S, 2) m/s, world
     com_xy: np.ndarray  # (E, S, 2) m
+    com_vel: np.ndarray  # (E, S, 2) m/s, world
+    omega: np.ndarray  # (E, S) 1/s, the planner's LIP frequency of the step in force
+    heading: np.ndarray  # (E, S) rad, the planner's command heading theta
     yaw: np.ndarray  # (E, S) rad
     command: np.ndarray  # (E, S, 2) m/s
     targets_xy: np.ndarray  # (E, S, 2, 2) m, planner's desired steps [right, left]
     contact: np.ndarray  # (E, T, 2) bool
     feet_xy: np.ndarray  # (E, T, 2, 2) m
     fall_s: np.ndarray  # (E,) time of the first termination, inf if none
+    step_width: float = 0.3  # w_hat, m
     turn_s: float | None = None
 
 
@@ -130,8 +136,9 @@ def run_scenario(policy: LoadedPolicy, scenario: Scenario, episodes: int, durati
         cmd0 = np.tile(np.asarray(scenario.command, float), (e, 1))
         env.set_commands(cmd0, restart_plan=True)
         turn_step = None if scenario.turn_command is None else round(scenario.turn_fraction * steps)
-        base_xy, base_vel, com_xy = (np.zeros((e, steps + 1, 2)) for _ in range(3))
-        yaw, command = np.zeros((e, steps + 1)), np.zeros((e, steps + 1, 2))
+        base_xy, base_vel, com_xy, com_vel = (np.zeros((e, steps + 1, 2)) for _ in range(4))
+        yaw, omega, heading = (np.zeros((e, steps + 1)) for _ in range(3))
+        command = np.zeros((e, steps + 1, 2))
         targets = np.zeros((e, steps + 1, 2, 2))
         contact = np.zeros((e, steps * sub, 2), bool)
         feet = np.zeros((e, steps * sub, 2, 2), np.float32)
@@ -141,6 +148,8 @@ def run_scenario(policy: LoadedPolicy, scenario: Scenario, episodes: int, durati
             s = env.robot_state()
             base_xy[:, j], base_vel[:, j] = s.base_pos[:, :2], s.base_lin_vel[:, :2]
             com_xy[:, j], yaw[:, j] = env.sensor("com_pos")[:, :2], yaw_of(s.base_quat)
+            com_vel[:, j] = env.sensor("com_vel")[:, :2]
+            omega[:, j], heading[:, j] = env.planner.plan.omega, env.planner.plan.command_heading
             command[:, j], targets[:, j] = env.command, env.planner.plan.targets[:, :, :2]
 
         record(0)
@@ -162,7 +171,7 @@ def run_scenario(policy: LoadedPolicy, scenario: Scenario, episodes: int, durati
     finally:
         env.close()
     return Trace(scenario, cfg.policy_dt, cfg.physics_dt, robot.step_duration, duration_s, base_xy, base_vel,
-                 com_xy, yaw, command, targets, contact, feet, fall,
+                 com_xy, com_vel, omega, heading, yaw, command, targets, contact, feet, fall, robot.step_width,
                  None if turn_step is None else turn_step * cfg.policy_dt)
 
 
@@ -176,6 +185,31 @@ def _x_displacement(trace: Trace) -> np.ndarray:
     last = np.where(np.isfinite(trace.fall_s), np.round(trace.fall_s / trace.dt_policy) - 1,
                     trace.base_xy.shape[1] - 1).astype(int)
     return trace.base_xy[np.arange(len(last)), last, 0] - trace.base_xy[:, 0, 0]
+
+
+def _capture_offsets(trace: Trace, th: Thresholds) -> np.ndarray:
+    """(k, 2) step-start capture offsets of all episodes, steps from settle_s to the fall/end."""
+    rows = [m.step_start_capture_offsets(trace.com_xy[ep], trace.com_vel[ep], trace.omega[ep], trace.heading[ep],
+                                         trace.feet_xy[ep], trace.dt_policy, trace.dt_physics, trace.step_duration,
+                                         th.settle_s, min(trace.fall_s[ep], trace.duration_s))
+            for ep in range(len(trace.fall_s))]
+    return np.concatenate(rows) if rows else np.zeros((0, 2))
+
+
+def _capture_offset_report(trace: Trace, offsets: np.ndarray) -> dict:
+    """The diagnosis of touchdown errors: measured step-start capture offsets against the LIP
+    fixed point, and the factor e^(omega T_s) that turns their difference into target shift."""
+    if len(offsets) == 0:
+        return {}
+    speed = float(np.linalg.norm(trace.scenario.command))
+    speed = speed if speed >= PLANNER_MIN_SPEED else 0.0
+    omega = float(np.median(trace.omega[:, 1:]))
+    return {
+        "capture_offset_median_m": [float(v) for v in np.median(offsets, 0)],
+        "capture_offset_lip_m": [float(v) for v in m.lip_fixed_point_offset(speed, trace.step_width, omega,
+                                                                            trace.step_duration)],
+        "target_gain": float(np.exp(omega * trace.step_duration)),
+    }
 
 
 def scenario_metrics(trace: Trace, th: Thresholds) -> dict:
@@ -193,6 +227,7 @@ def scenario_metrics(trace: Trace, th: Thresholds) -> dict:
         timing_err.append(m.contact_timing_errors(trace.contact[ep], trace.dt_physics, trace.step_duration,
                                                   th.settle_s, end))
     vel, td, timing = (np.concatenate(x) if x else np.zeros(0) for x in (vel_err, td_err, timing_err))
+    offsets = _capture_offsets(trace, th)
     out: dict = {
         "command": list(sc.command), "required": sc.required, "episodes": len(fall),
         "survival": m.survival_share(fall), "fall_times_s": [_num(f) for f in fall],
@@ -202,6 +237,8 @@ def scenario_metrics(trace: Trace, th: Thresholds) -> dict:
         "touchdown_error_median": _num(m.median_or_nan(td)), "touchdowns": len(td),
         "timing_error_median": _num(m.median_or_nan(timing)), "contact_events": len(timing),
     }
+    if sc.turn_command is None:
+        out.update(_capture_offset_report(trace, offsets))
     passes = {"survival": out["survival"] >= th.survival}
     if sc.turn_command is None:
         passes["velocity"] = out["velocity_mae"] is not None and out["velocity_mae"] <= th.velocity_mae
@@ -233,6 +270,11 @@ DEFINITIONS = {
                               "the swing step scheduled to end nearest to it, touchdowns after 2 s, m",
     "timing_error_median": "median |event time - nearest scheduled event of the same foot and kind| over "
                            "touchdowns and lift-offs after 2 s, 1 kHz contact traces (touch > 1 N), s",
+    "capture_offset_median_m": "median over steps after 2 s of the capture point (eq. 2, whole-body CoM) minus "
+                               "the support foot at the step's start, (along the heading, across towards the "
+                               "swing side), m; capture_offset_lip_m: the same for a LIP walking the commanded "
+                               "gait, (b_x, b_y) of eq. 9; the planner moves the target target_gain = "
+                               "e^(omega T_s) times their difference (eq. 7)",
     "heading_follow_share": "share of episodes whose yaw is within 0.3 rad of atan2(new command) for 1 s "
                             "starting at most 3 s after the change, without a fall",
 }
