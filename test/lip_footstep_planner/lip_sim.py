@@ -24,7 +24,6 @@ def simulate_lip(
     com = np.array([[0.0, 0.0, z0]])
     vel = np.zeros((1, 3))
     feet = np.array([[[0.0, -0.15, 0.0], [0.0, 0.15, 0.0]]])
-    yaw = np.zeros((1, 2))
     per_step = round(config.step_duration / dt)
     records: dict[str, list] = {"com": [], "vel": [], "support": [], "mean_vel": [], "targets": [], "feet": []}
     for k in range(steps):
@@ -33,7 +32,7 @@ def simulate_lip(
         plan = None
         for i in range(per_step):
             gait = gait_state(np.array([(k * per_step + i) * dt]), config.step_duration)
-            plan = planner.update(gait, com, vel, feet, yaw, cmd[None, :])
+            plan = planner.update(gait, com, vel, feet, cmd[None, :])
             support = feet[0, gait.stance_foot[0], :2]
             # exact LIP solution over dt (eq. 1): cosh/sinh of omega t
             c, s = np.cosh(omega * dt), np.sinh(omega * dt)

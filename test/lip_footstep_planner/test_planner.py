@@ -69,11 +69,10 @@ def test_batch_and_single_robot_agree() -> None:
         com = rng.normal(0, 0.05, (n, 3)) + [0, 0, 0.6]
         vel = rng.normal(0, 0.5, (n, 3))
         cmd = rng.uniform(-2, 2, (n, 2))
-        yaw = rng.normal(0, 0.1, (n, 2))
-        plan = batch.update(gait, com, vel, feet, yaw, cmd)
+        plan = batch.update(gait, com, vel, feet, cmd)
         for i, single in enumerate(singles):
             g1 = gait_state(np.array([0.01 * k]), 0.35)
-            p1 = single.update(g1, com[i:i + 1], vel[i:i + 1], feet[i:i + 1], yaw[i:i + 1], cmd[i:i + 1])
+            p1 = single.update(g1, com[i:i + 1], vel[i:i + 1], feet[i:i + 1], cmd[i:i + 1])
             np.testing.assert_allclose(plan.targets[i], p1.targets[0], atol=1e-12)
 
 
@@ -83,8 +82,29 @@ def test_constraints_min_separation_max_length_and_command_clamp() -> None:
     feet = np.array([[[0, -0.1, 0], [0, 0.1, 0]]] * 2, float)
     com = np.array([[0, -0.1, 0.58], [0, -0.1, 0.58]])
     vel = np.array([[0.0, 0.0, 0], [3.0, 0.0, 0]])  # first: on the stance foot; second: running off
-    plan = planner.update(gait_state(np.zeros(2), 0.35), com, vel, feet, np.zeros((2, 2)), np.zeros((2, 2)))
+    plan = planner.update(gait_state(np.zeros(2), 0.35), com, vel, feet, np.zeros((2, 2)))
     dist = np.linalg.norm(plan.targets[:, 1, :2] - feet[:, 0, :2], axis=1)
     assert dist[0] == pytest.approx(0.2)  # pushed out to the minimum separation
     assert dist[1] == pytest.approx(0.5)  # clipped to the maximum step length
     np.testing.assert_allclose(clamp_command(np.array([[3.0, 4.0], [0.1, 0.0]]), 2.0, 0.2), [[1.2, 1.6], [0, 0]])
+
+
+def test_the_stance_foot_keeps_the_target_it_was_sent_to() -> None:
+    """r_cs compares the stance foot with its desired step: after the switch the stance
+    target is where the foot was sent as the swing foot, not where it landed."""
+    planner = FootstepPlanner(PlannerConfig(measured_height=False), 1)
+    feet = np.array([[[0.0, -0.15, 0.0], [0.0, 0.15, 0.0]]])
+    com, vel, cmd = np.array([[0.0, 0.0, 0.58]]), np.array([[0.5, 0.0, 0.0]]), np.array([[0.5, 0.0]])
+    sent = planner.update(gait_state(np.array([0.0]), 0.35), com, vel, feet, cmd).targets[0, 1].copy()
+    landed = sent + [-0.06, -0.04, 0.0]  # the left foot lands 7 cm off
+    feet[0, 1] = landed
+    com2, vel2 = np.array([[landed[0] - 0.05, landed[1] - 0.15, 0.58]]), np.array([[0.5, 0.3, 0.0]])
+    plan = planner.update(gait_state(np.array([0.35]), 0.35), com2, vel2, feet, cmd)  # step 1 starts
+    np.testing.assert_allclose(plan.targets[0, 1], sent, atol=1e-12)  # left is stance now
+    # eq. 7 and 10 start from the measured support foot (the landed one), by hand:
+    omega = np.sqrt(9.81 / 0.58)
+    growth = np.exp(omega * 0.35)
+    xi = com2[0, :2] + vel2[0, :2] / omega
+    xi_final = growth * xi + (1 - growth) * landed[:2]
+    b_x, b_y = 0.5 * 0.35 / (growth - 1), 0.3 / (growth + 1)
+    np.testing.assert_allclose(plan.targets[0, 0, :2], xi_final + [-b_x, -b_y], atol=1e-9)  # a right step

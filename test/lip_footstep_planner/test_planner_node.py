@@ -113,7 +113,7 @@ def test_publishes_steps_phase_and_markers_in_the_odom_frame_and_rejects_bad_com
     marks = harness.wait_for("planner/markers")
     assert {m.ns for m in marks.markers} == {"steps", "icp", "command"}
     assert all(m.header.frame_id == contract.FRAME_ODOM for m in marks.markers)
-    # the stance target is the measured stance foot; the swing target is on the swing side
+    # the first stance target is the foot where it stood; the swing target is on the swing side
     swing = int(fields["swing_foot"])
     steps = harness.latest("desired_steps")
     stance_pose = steps.poses[1 - swing].position

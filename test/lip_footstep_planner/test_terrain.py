@@ -109,7 +109,7 @@ def test_place_on_terrain_sets_swing_elevation_and_keeps_the_planner_plan() -> N
     feet = np.tile(np.array([[0.0, -0.12, 0.0], [0.0, 0.12, 0.0]]), (2, 1, 1))
     feet[1] += [5.0, 0.0, 0.0]  # robot 1 is off the map: flat ground at its support height
     com = np.array([[0.0, 0.0, 0.6], [5.0, 0.0, 0.6]])
-    plan = planner.update(gait, com, np.zeros((2, 3)), feet, np.zeros((2, 2)), np.array([[1.0, 0.0], [1.0, 0.0]]))
+    plan = planner.update(gait, com, np.zeros((2, 3)), feet, np.array([[1.0, 0.0], [1.0, 0.0]]))
     before = plan.targets.copy()
     placed, placement = place_on_terrain(plan, gait.swing_foot, terrain)
     assert placement is not None

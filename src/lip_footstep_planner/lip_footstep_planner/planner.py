@@ -16,6 +16,10 @@ Choices where the paper and its code release differ, or where the paper is silen
   its step-start target. offset_timing="remaining" evaluates eq. 5, 6 and 9 at the current
   dT literally instead (b_x then grows from 0.110 m to |v|/omega_0 = 0.245 m over a 1 m/s
   step even on an exact LIP). The final capture point (eq. 7) always uses the remaining dT.
+- The stance foot's desired step stays the target it was sent to (the paper's p_hat of r_cs;
+  the code release updates only the swing foot's step command); eq. 7 takes the measured
+  support foot. Until session 4 the stance target was overwritten with the measured foot,
+  which made r_cs blind to where the foot had landed.
 - Our additions: commands slower than min_speed (0.2 m/s, as the code release) step in
   place and keep the last heading; the swing target is kept at least min_separation and
   at most max_step_length (horizontal distance) from the stance foot.
@@ -84,7 +88,6 @@ class FootstepPlanner:
         self.step_index = np.full(batch, -1, dtype=np.int64)
         self.heading = np.zeros(batch)
         self.support = np.zeros((batch, 3))
-        self.support_yaw = np.zeros(batch)
         self.plan = StepPlan(
             targets=np.zeros((batch, 2, 3)), headings=np.zeros((batch, 2)), final_icp=np.zeros((batch, 2)),
             omega=np.full(batch, lip.natural_frequency(config.nominal_com_height)), command_heading=np.zeros(batch),
@@ -103,15 +106,14 @@ class FootstepPlanner:
         com: np.ndarray,
         com_vel: np.ndarray,
         feet: np.ndarray,
-        feet_yaw: np.ndarray,
         command: np.ndarray,
         ground_height: np.ndarray | None = None,
     ) -> StepPlan:
         """Advance one tick.
 
         gait: the clock now; com, com_vel (batch, 3); feet (batch, 2, 3) measured sole
-        positions [right, left]; feet_yaw (batch, 2); command (batch, 2) planar velocity
-        command (m/s, world frame); ground_height (batch,) terrain height under the swing
+        positions [right, left]; command (batch, 2) planar velocity command
+        (m/s, world frame); ground_height (batch,) terrain height under the swing
         target (default: the support foot's height, i.e. flat ground).
         """
         cfg = self.config
@@ -125,7 +127,6 @@ class FootstepPlanner:
         idx = np.arange(self.batch)
         # The support foot is fixed at the start of each step: its measured position then.
         self.support[new_step] = feet[idx, stance][new_step]
-        self.support_yaw[new_step] = feet_yaw[idx, stance][new_step]
         self.step_index = gait.step_index.copy()
         self._plan_rows(rows, gait, com, com_vel, cmd, ground_height)
         return self.plan
@@ -154,12 +155,13 @@ class FootstepPlanner:
         target = lip.desired_step(xi_final, b_x, b_y, theta, gait.step_index[rows])
         target = self._constrain(target, support[:, :2], theta, gait.swing_foot[rows])
         height = support[:, 2] if ground_height is None else ground_height[rows]
-        swing, stance = gait.swing_foot[rows], gait.stance_foot[rows]
+        swing = gait.swing_foot[rows]
         sub = np.nonzero(rows)[0]
+        # Only the swing foot gets a new target. The stance foot keeps the one it was sent to
+        # when it swung: r_cs compares the stance foot with it (placement is what it pays
+        # for), as the code release keeps the stance foot's step command.
         self.plan.targets[sub, swing] = np.concatenate([target, height[:, None]], -1)
-        self.plan.targets[sub, stance] = support
         self.plan.headings[sub, swing] = theta
-        self.plan.headings[sub, stance] = self.support_yaw[rows]
         self.plan.final_icp[sub] = xi_final
         self.plan.omega[sub] = omega
         self.plan.command_heading[sub] = theta

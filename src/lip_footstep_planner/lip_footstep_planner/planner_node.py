@@ -172,9 +172,12 @@ class PlannerNode(Node):
             self.diagnostics.report("error", f"{reason}: desired steps stopped", timeout=self.odom_timeout)
 
     def _start_walking(self, now: float) -> None:
-        assert self.base is not None
+        assert self.base is not None and self.feet is not None
         self.planner = FootstepPlanner(self.planner_config, batch=1)
-        self.planner.heading[:] = self.base.yaw  # stepping in place keeps the robot's heading
+        feet, feet_yaw = self.feet
+        # targets start at the feet (the first stance foot's desired step is where it stands);
+        # stepping in place keeps the robot's heading
+        self.planner.reset(np.ones(1, bool), feet[None], feet_yaw[None], self.base.yaw)
         self.start_time = now
         self.state = "walking"
         self.diagnostics.report("ok", "walking: gait clock started", start_time=now)
@@ -191,10 +194,9 @@ class PlannerNode(Node):
             self._start_walking(now)
         assert self.base is not None and self.feet is not None and self.planner is not None
         gait = gait_state(np.array([now - self.start_time]), self.planner_config.step_duration)
-        feet, feet_yaw = self.feet
+        feet = self.feet[0]
         command = self.command.value(now)
-        plan = self.planner.update(gait, self.base.com[None], self.base.com_vel[None], feet[None], feet_yaw[None],
-                                   command[None])
+        plan = self.planner.update(gait, self.base.com[None], self.base.com_vel[None], feet[None], command[None])
         plan, _ = place_on_terrain(plan, gait.swing_foot, self.terrain)
         self._publish(clock_now.to_msg(), now, gait, plan, command)
 

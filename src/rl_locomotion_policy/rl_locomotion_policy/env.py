@@ -236,7 +236,7 @@ class StepTrackingEnv:
     def _plan(self, state: RobotState) -> tuple[np.ndarray, object]:
         gait = gait_state(self.elapsed, self.robot.step_duration)
         com, com_vel = self.sensor("com_pos"), self.sensor("com_vel")
-        plan = self.planner.update(gait, com, com_vel, state.feet_pos, state.feet_yaw, self.command)
+        plan = self.planner.update(gait, com, com_vel, state.feet_pos, self.command)
         return gait, plan
 
     def _observe(self) -> TensorDict:
