@@ -10,6 +10,8 @@ from humanoid_common.geometry import (
     gravity_fall_reason,
     projected_gravity,
     quat_to_matrix,
+    rigid_offset_com,
+    rotate,
     rotate_inverse,
     yaw_of,
 )
@@ -26,8 +28,31 @@ def test_helpers_agree_with_mujoco_on_random_rotations() -> None:
         rot = ref.reshape(3, 3)
         np.testing.assert_allclose(quat_to_matrix(q), rot, atol=1e-12)
         np.testing.assert_allclose(rotate_inverse(q[None], v[None])[0], rot.T @ v, atol=1e-12)
+        np.testing.assert_allclose(rotate(q, v), rot @ v, atol=1e-12)
         np.testing.assert_allclose(projected_gravity(q), rot.T @ [0, 0, -1], atol=1e-12)
         assert np.isclose(yaw_of(q), np.arctan2(rot[1, 0], rot[0, 0]))
+
+
+def test_rigid_offset_com_moves_with_the_base() -> None:
+    """The CoM point fixed in a base that translates and spins: its velocity is the time
+    derivative of its position (central difference of the closed-form motion)."""
+    offset = np.array([0.0136, 0.0016, -0.0303])
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    rate, vel, dt = 2.0, np.array([0.5, -0.2, 0.1]), 1e-6
+
+    def pose(t: float) -> tuple[np.ndarray, np.ndarray]:
+        half = 0.5 * rate * t
+        return vel * t + [1.0, 2.0, 0.6], np.concatenate([[np.cos(half)], np.sin(half) * axis])
+
+    pos, quat = pose(0.3)
+    com, com_vel = rigid_offset_com(pos, quat, vel, rate * axis, offset)
+    np.testing.assert_allclose(com, pos + quat_to_matrix(quat) @ offset, atol=1e-12)
+    before, after = (rigid_offset_com(*pose(0.3 + h), vel, rate * axis, offset)[0] for h in (-dt, dt))
+    np.testing.assert_allclose(com_vel, (after - before) / (2 * dt), atol=1e-6)
+    # batched rows agree with single ones
+    batch = rigid_offset_com(np.stack([pos, pos]), np.stack([quat, quat]), np.stack([vel, vel]),
+                             np.stack([rate * axis] * 2), offset)
+    np.testing.assert_allclose(batch[1][1], com_vel, atol=1e-12)
 
 
 def test_fall_reason_uses_the_paper_limits() -> None:

@@ -24,6 +24,28 @@ def rotate_inverse(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
     return vec - w * t + np.cross(xyz, t)
 
 
+def rotate(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    """R(q) v: a body vector in the world frame. quat (..., 4), vec (..., 3)."""
+    w, xyz = quat[..., :1], quat[..., 1:]
+    t = 2.0 * np.cross(xyz, vec)
+    return vec + w * t + np.cross(xyz, t)
+
+
+def rigid_offset_com(
+    base_pos: np.ndarray, base_quat: np.ndarray, base_lin_vel: np.ndarray, base_ang_vel_world: np.ndarray,
+    com_offset: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The CoM as a point fixed in the base: r = p + R c, r_dot = v + omega x (R c).
+
+    What the deployed planner can compute from odometry alone (world-frame velocities,
+    c the CoM at q_ref in the base frame); training uses the same so that the planner's
+    targets (eq. 2 and 7) do not change between training and the graph. Shapes (..., 3),
+    quat (..., 4).
+    """
+    lever = rotate(base_quat, np.broadcast_to(com_offset, np.shape(base_pos)))
+    return base_pos + lever, base_lin_vel + np.cross(base_ang_vel_world, lever)
+
+
 def yaw_of(quat: np.ndarray) -> np.ndarray:
     """Heading (rotation about world z of the body x axis) of quaternions (..., 4), rad."""
     w, x, y, z = quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3]

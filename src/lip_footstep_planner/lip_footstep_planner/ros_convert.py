@@ -17,7 +17,7 @@ from std_msgs.msg import ColorRGBA, Float32MultiArray
 from visualization_msgs.msg import Marker, MarkerArray
 
 from humanoid_common import contract
-from humanoid_common.geometry import quat_to_matrix
+from humanoid_common.geometry import quat_to_matrix, rigid_offset_com
 from lip_footstep_planner.terrain import HeightMap
 
 
@@ -37,13 +37,18 @@ def _finite(values: list[float], what: str) -> np.ndarray:
     return out
 
 
-def quaternion_matrix(q: np.ndarray) -> np.ndarray:
-    """(x, y, z, w) -> 3x3 rotation; ValueError if the quaternion is far from unit length."""
+def unit_wxyz(q: np.ndarray) -> np.ndarray:
+    """A ROS (x, y, z, w) quaternion as a unit (w, x, y, z); ValueError if it is far from unit length."""
     norm = float(np.linalg.norm(q))
     if not 0.5 < norm < 1.5:
         raise ValueError(f"orientation quaternion has norm {norm:.3g}")
     x, y, z, w = q
-    return quat_to_matrix(np.array([w, x, y, z]))
+    return np.array([w, x, y, z]) / norm
+
+
+def quaternion_matrix(q: np.ndarray) -> np.ndarray:
+    """(x, y, z, w) -> 3x3 rotation; ValueError if the quaternion is far from unit length."""
+    return quat_to_matrix(unit_wxyz(q))
 
 
 def yaw_of(q: np.ndarray) -> float:
@@ -65,7 +70,8 @@ def base_state(msg: Odometry, com_offset: np.ndarray, frame_id: str) -> BaseStat
     """CoM = p_base + R c, v_CoM = v_base + omega x (R c), c the constant CoM offset in the base frame.
 
     The whole-body CoM moves with the legs; a constant offset (the CoM at q_ref) is our
-    approximation until the estimator publishes the CoM. Velocities are odom-frame (contract).
+    approximation until the estimator publishes the CoM, and the training environment plans
+    with the same (geometry.rigid_offset_com). Velocities are odom-frame (contract).
     """
     check_frame(msg.header.frame_id, frame_id, "odom")
     p, o = msg.pose.pose.position, msg.pose.pose.orientation
@@ -74,9 +80,8 @@ def base_state(msg: Odometry, com_offset: np.ndarray, frame_id: str) -> BaseStat
     quat = _finite([o.x, o.y, o.z, o.w], "odom orientation")
     vel = _finite([v.x, v.y, v.z], "odom linear velocity")
     ang = _finite([w.x, w.y, w.z], "odom angular velocity")
-    rot = quaternion_matrix(quat)
-    lever = rot @ com_offset
-    return BaseState(com=pos + lever, com_vel=vel + np.cross(ang, lever), yaw=yaw_of(quat))
+    com, com_vel = rigid_offset_com(pos, unit_wxyz(quat), vel, ang, com_offset)
+    return BaseState(com=com, com_vel=com_vel, yaw=yaw_of(quat))
 
 
 def feet_state(msg: PoseArray, frame_id: str) -> tuple[np.ndarray, np.ndarray]:

@@ -20,6 +20,7 @@ import torch
 from mujoco import rollout
 from tensordict import TensorDict
 
+from humanoid_common.geometry import rigid_offset_com, rotate, rotate_inverse
 from humanoid_common.robot import RobotConfig, load_robot_config
 from lip_footstep_planner.gait import gait_state
 from lip_footstep_planner.planner import FootstepPlanner, PlannerConfig
@@ -70,6 +71,8 @@ class StepTrackingEnv:
         self.substeps = round(config.policy_dt / config.physics_dt)
         if abs(self.substeps * config.physics_dt - config.policy_dt) > 1e-9:
             raise ValueError("policy_dt must be a multiple of physics_dt")
+        if config.planner_com not in ("rigid_offset", "whole_body"):
+            raise ValueError(f"planner_com {config.planner_com!r} not in ('rigid_offset', 'whole_body')")
         self.max_episode_length = round(config.episode_length_s / config.policy_dt)
         self.rng = np.random.default_rng(config.seed)
         self.base_model = load_model(self.robot, config.physics_dt)
@@ -81,6 +84,7 @@ class StepTrackingEnv:
         self._sensor = SensorIndex(self.base_model)
         self._init_state = self._keyframe_state()
         self.jac = self.robot.motor_from_joint
+        self._com_offset = self.com_offset_at_q_ref()
         self.planner = FootstepPlanner(PlannerConfig(step_duration=self.robot.step_duration,
                                                      step_width=self.robot.step_width), self.num_envs)
         names = self.robot.joint_names
@@ -118,6 +122,14 @@ class StepTrackingEnv:
                 m.body_mass[base_id] += masses[k]
             models.append(m)
         return models, frictions, masses
+
+    def com_offset_at_q_ref(self) -> np.ndarray:
+        """The whole-body CoM minus the base origin at q_ref, base frame (m): the constant c of
+        geometry.rigid_offset_com (the planner node's com_offset parameter is this value)."""
+        data = mujoco.MjData(self.base_model)
+        mujoco.mj_resetDataKeyframe(self.base_model, data, self.base_model.key("q_ref").id)
+        mujoco.mj_forward(self.base_model, data)
+        return rotate_inverse(data.qpos[None, 3:7], (data.subtree_com[0] - data.qpos[:3])[None])[0]
 
     def _keyframe_state(self) -> np.ndarray:
         data = mujoco.MjData(self.base_model)
@@ -235,7 +247,11 @@ class StepTrackingEnv:
 
     def _plan(self, state: RobotState) -> tuple[np.ndarray, object]:
         gait = gait_state(self.elapsed, self.robot.step_duration)
-        com, com_vel = self.sensor("com_pos"), self.sensor("com_vel")
+        if self.config.planner_com == "whole_body":
+            com, com_vel = self.sensor("com_pos"), self.sensor("com_vel")
+        else:  # what the deployed planner computes from odometry (ros_convert.base_state)
+            com, com_vel = rigid_offset_com(state.base_pos, state.base_quat, state.base_lin_vel,
+                                            rotate(state.base_quat, state.base_ang_vel), self._com_offset)
         plan = self.planner.update(gait, com, com_vel, state.feet_pos, self.command)
         return gait, plan
 

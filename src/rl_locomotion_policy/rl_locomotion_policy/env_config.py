@@ -42,6 +42,12 @@ class EnvConfig:
     command_sampling: str = "box"
     max_command_turn: float = 3.141592653589793  # rad, "heading" sampling only
     velocity_sigma: float = 0.25  # sigma of r_vt (paper 0.25; see rewards.RewardInputs)
+    # the CoM the planner's eq. 2 and 7 read: "rigid_offset" = base + the CoM offset at q_ref
+    # (geometry.rigid_offset_com, what the deployed planner computes from odometry, so the
+    # targets are the same in training and in the graph), "whole_body" = the true CoM
+    # (until session 4; at step starts its capture point is ~1 cm behind the rigid one,
+    # which eq. 7 makes ~4 cm of target)
+    planner_com: str = "rigid_offset"
     zero_command_fraction: float = 0.1
     action_scale: float = 1.0  # q_des = q_ref + action_scale * a (the paper: q_ref + a)
     action_clip: float = 1.5  # |a| bound, rad of residual

@@ -1,0 +1,57 @@
+"""The CoM the training planner reads is the one the deployed planner computes."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import yaml
+
+from humanoid_common.geometry import rigid_offset_com, rotate
+from humanoid_common.paths import config_dir
+from humanoid_common.robot import load_robot_config
+from lip_footstep_planner.planner_node import PARAMETERS
+from rl_locomotion_policy.env import StepTrackingEnv
+from rl_locomotion_policy.env_config import EnvConfig
+
+ROBOT = load_robot_config()
+
+
+def _env(**changes: object) -> StepTrackingEnv:
+    cfg = replace(EnvConfig(), num_envs=4, nthread=1, randomization=None, **changes)
+    return StepTrackingEnv(cfg, ROBOT)
+
+
+def test_the_planner_nodes_com_offset_is_the_models_com_at_q_ref() -> None:
+    env = _env()
+    model = env.com_offset_at_q_ref()
+    env.close()
+    node_yaml = yaml.safe_load((config_dir() / "lip_footstep_planner.yaml").read_text())
+    assert np.abs(np.asarray(PARAMETERS["com_offset"]) - model).max() < 5e-4
+    assert np.abs(np.asarray(node_yaml["/**"]["ros__parameters"]["com_offset"]) - model).max() < 5e-4
+
+
+def test_training_plans_with_the_rigid_offset_com() -> None:
+    """At the first plan the capture point of the step's final_icp comes from base + offset:
+    recompute eq. 2 and 7 from rigid_offset_com by hand; the whole-body option differs."""
+    finals = {}
+    for source in ("rigid_offset", "whole_body"):
+        env = _env(planner_com=source, seed=3)
+        state = env.robot_state()
+        plan = env.planner.plan
+        finals[source] = plan.final_icp.copy()
+        if source == "rigid_offset":
+            com, vel = rigid_offset_com(state.base_pos, state.base_quat, state.base_lin_vel,
+                                        rotate(state.base_quat, state.base_ang_vel), env.com_offset_at_q_ref())
+            xi = com[:, :2] + vel[:, :2] / plan.omega[:, None]
+            growth = np.exp(plan.omega * ROBOT.step_duration)[:, None]
+            support = env.planner.support[:, :2]
+            np.testing.assert_allclose(plan.final_icp, growth * xi + (1 - growth) * support, atol=1e-6)
+        env.close()
+    assert np.abs(finals["rigid_offset"] - finals["whole_body"]).max() > 1e-3
+
+
+def test_unknown_planner_com_is_refused() -> None:
+    with pytest.raises(ValueError, match="planner_com"):
+        _env(planner_com="pelvis")
