@@ -245,13 +245,17 @@ class StepTrackingEnv:
     def get_observations(self) -> TensorDict:
         return self._obs
 
+    def planner_com(self, state: RobotState) -> tuple[np.ndarray, np.ndarray]:
+        """The CoM position and velocity (B, 3) the planner reads (EnvConfig.planner_com)."""
+        if self.config.planner_com == "whole_body":
+            return self.sensor("com_pos"), self.sensor("com_vel")
+        # what the deployed planner computes from odometry (ros_convert.base_state)
+        return rigid_offset_com(state.base_pos, state.base_quat, state.base_lin_vel,
+                                rotate(state.base_quat, state.base_ang_vel), self._com_offset)
+
     def _plan(self, state: RobotState) -> tuple[np.ndarray, object]:
         gait = gait_state(self.elapsed, self.robot.step_duration)
-        if self.config.planner_com == "whole_body":
-            com, com_vel = self.sensor("com_pos"), self.sensor("com_vel")
-        else:  # what the deployed planner computes from odometry (ros_convert.base_state)
-            com, com_vel = rigid_offset_com(state.base_pos, state.base_quat, state.base_lin_vel,
-                                            rotate(state.base_quat, state.base_ang_vel), self._com_offset)
+        com, com_vel = self.planner_com(state)
         plan = self.planner.update(gait, com, com_vel, state.feet_pos, self.command)
         return gait, plan
 

@@ -116,7 +116,7 @@ def footstep_figure(tr: Trace, th: Thresholds, path: Path, span_s: float = 4.0) 
     for foot in (m.RIGHT, m.LEFT):
         xy = tr.feet_xy[0, i0:i1, foot]
         ax.plot(xy[:, 0], xy[:, 1], color=FOOT_COLORS[foot], lw=0.8, label=f"{FOOT_NAMES[foot]} foot")
-    ax.plot(tr.com_xy[0, j0:j1, 0], tr.com_xy[0, j0:j1, 1], "k-", lw=1.5, label="CoM")
+    ax.plot(tr.com_xy[0, j0:j1, 0], tr.com_xy[0, j0:j1, 1], "k-", lw=1.5, label="CoM (as the planner reads it)")
     if len(actual):
         ax.plot(desired[:, 0], desired[:, 1], "gx", ms=9, mew=2, label="desired step")
         ax.plot(actual[:, 0], actual[:, 1], "o", mfc="none", mec="m", ms=8, label="touchdown")

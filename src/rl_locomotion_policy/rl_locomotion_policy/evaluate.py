@@ -110,8 +110,8 @@ class Trace:
     duration_s: float
     base_xy: np.ndarray  # (E, S, 2) m
     base_vel: np.ndarray  # (E, S, 2) m/s, world
-    com_xy: np.ndarray  # (E, S, 2) m
-    com_vel: np.ndarray  # (E, S, 2) m/s, world
+    com_xy: np.ndarray  # (E, S, 2) m, the CoM the planner reads (EnvConfig.planner_com)
+    com_vel: np.ndarray  # (E, S, 2) m/s, world, the same
     omega: np.ndarray  # (E, S) 1/s, the planner's LIP frequency of the step in force
     heading: np.ndarray  # (E, S) rad, the planner's command heading theta
     yaw: np.ndarray  # (E, S) rad
@@ -147,8 +147,8 @@ def run_scenario(policy: LoadedPolicy, scenario: Scenario, episodes: int, durati
         def record(j: int) -> None:
             s = env.robot_state()
             base_xy[:, j], base_vel[:, j] = s.base_pos[:, :2], s.base_lin_vel[:, :2]
-            com_xy[:, j], yaw[:, j] = env.sensor("com_pos")[:, :2], yaw_of(s.base_quat)
-            com_vel[:, j] = env.sensor("com_vel")[:, :2]
+            com, vel = env.planner_com(s)  # the CoM the planner reads
+            com_xy[:, j], com_vel[:, j], yaw[:, j] = com[:, :2], vel[:, :2], yaw_of(s.base_quat)
             omega[:, j], heading[:, j] = env.planner.plan.omega, env.planner.plan.command_heading
             command[:, j], targets[:, j] = env.command, env.planner.plan.targets[:, :, :2]
 
@@ -270,11 +270,11 @@ DEFINITIONS = {
                               "the swing step scheduled to end nearest to it, touchdowns after 2 s, m",
     "timing_error_median": "median |event time - nearest scheduled event of the same foot and kind| over "
                            "touchdowns and lift-offs after 2 s, 1 kHz contact traces (touch > 1 N), s",
-    "capture_offset_median_m": "median over steps after 2 s of the capture point (eq. 2, whole-body CoM) minus "
-                               "the support foot at the step's start, (along the heading, across towards the "
-                               "swing side), m; capture_offset_lip_m: the same for a LIP walking the commanded "
-                               "gait, (b_x, b_y) of eq. 9; the planner moves the target target_gain = "
-                               "e^(omega T_s) times their difference (eq. 7)",
+    "capture_offset_median_m": "median over steps after 2 s of the capture point (eq. 2, of the CoM the "
+                               "planner reads) minus the support foot at the step's start, (along the "
+                               "heading, across towards the swing side), m; capture_offset_lip_m: the same "
+                               "for a LIP walking the commanded gait, (b_x, b_y) of eq. 9; the planner "
+                               "moves the target target_gain = e^(omega T_s) times their difference (eq. 7)",
     "heading_follow_share": "share of episodes whose yaw is within 0.3 rad of atan2(new command) for 1 s "
                             "starting at most 3 s after the change, without a fall",
 }
