@@ -4,8 +4,9 @@ Physics: the project's MJCF (motor-space PD in position actuators, torque clippi
 by mujoco.rollout over all environments on a thread pool. Per policy step: the action
 becomes q_des = q_ref + scale * a, mapped to motor space m_des = J q_des, held for
 policy_dt / physics_dt physics steps. The planner core of lip_footstep_planner (batched)
-gives the desired steps at the start of every step and the gait clock; the observation
-is observation.build_observation, the same function the policy node uses.
+gives the desired steps at the start of every step and the gait clock, reading the CoM
+the deployed planner reads (planner_com); the observation is
+observation.build_observation, the same function the policy node uses.
 
 State read-out: qpos/qvel from the final state; CoM, soles, touch and motor torques from
 the MJCF sensors, which MuJoCo evaluates at the start of the last physics step (one
@@ -123,18 +124,21 @@ class StepTrackingEnv:
             models.append(m)
         return models, frictions, masses
 
+    def _keyframe_data(self) -> mujoco.MjData:
+        """The nominal model at the q_ref keyframe, forward kinematics done."""
+        data = mujoco.MjData(self.base_model)
+        mujoco.mj_resetDataKeyframe(self.base_model, data, self.base_model.key("q_ref").id)
+        mujoco.mj_forward(self.base_model, data)
+        return data
+
     def com_offset_at_q_ref(self) -> np.ndarray:
         """The whole-body CoM minus the base origin at q_ref, base frame (m): the constant c of
         geometry.rigid_offset_com (the planner node's com_offset parameter is this value)."""
-        data = mujoco.MjData(self.base_model)
-        mujoco.mj_resetDataKeyframe(self.base_model, data, self.base_model.key("q_ref").id)
-        mujoco.mj_forward(self.base_model, data)
+        data = self._keyframe_data()
         return rotate_inverse(data.qpos[None, 3:7], (data.subtree_com[0] - data.qpos[:3])[None])[0]
 
     def _keyframe_state(self) -> np.ndarray:
-        data = mujoco.MjData(self.base_model)
-        mujoco.mj_resetDataKeyframe(self.base_model, data, self.base_model.key("q_ref").id)
-        mujoco.mj_forward(self.base_model, data)
+        data = self._keyframe_data()
         state = np.zeros(self.nstate)
         mujoco.mj_getState(self.base_model, data, state, STATE_SPEC)
         return state
