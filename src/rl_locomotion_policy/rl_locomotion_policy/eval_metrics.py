@@ -189,8 +189,7 @@ def step_start_capture_offsets(
     starting in [t_min, t_max).
     """
     out = []
-    n_first = int(np.ceil(t_min / step_duration - 1e-9))
-    n = n_first
+    n = int(np.ceil(t_min / step_duration - 1e-9))
     while n * step_duration < t_max:
         j, i = round(n * step_duration / dt_policy), round(n * step_duration / dt_physics)
         if j >= len(com_xy) or i >= len(feet_xy):

@@ -32,7 +32,7 @@ import numpy as np
 import torch
 
 from humanoid_common.robot import RobotConfig, load_robot_config
-from lip_footstep_planner.planner import PlannerConfig
+from lip_footstep_planner.planner import PlannerConfig, clamp_command
 from rl_locomotion_policy import eval_metrics as m
 from rl_locomotion_policy.contract import PolicyContractError
 from rl_locomotion_policy.env import StepTrackingEnv
@@ -41,7 +41,7 @@ from rl_locomotion_policy.export import LoadedPolicy, load_policy
 from rl_locomotion_policy.observation import yaw_of
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]
-PLANNER_MIN_SPEED = PlannerConfig().min_speed  # the env's planner steps in place below it, m/s
+PLANNER = PlannerConfig()  # the env planner's command limits (PlannerConfig defaults), m/s
 COMMITTED_POLICY = PACKAGE_ROOT / "policies" / "walk" / "policy.pt"
 
 
@@ -120,7 +120,7 @@ class Trace:
     contact: np.ndarray  # (E, T, 2) bool
     feet_xy: np.ndarray  # (E, T, 2, 2) m
     fall_s: np.ndarray  # (E,) time of the first termination, inf if none
-    step_width: float = 0.3  # w_hat, m
+    step_width: float  # w_hat, m
     turn_s: float | None = None
 
 
@@ -201,8 +201,8 @@ def _capture_offset_report(trace: Trace, offsets: np.ndarray) -> dict:
     fixed point, and the factor e^(omega T_s) that turns their difference into target shift."""
     if len(offsets) == 0:
         return {}
-    speed = float(np.linalg.norm(trace.scenario.command))
-    speed = speed if speed >= PLANNER_MIN_SPEED else 0.0
+    command = np.asarray(trace.scenario.command, float)[None]
+    speed = float(np.linalg.norm(clamp_command(command, PLANNER.max_speed, PLANNER.min_speed)))
     omega = float(np.median(trace.omega[:, 1:]))
     return {
         "capture_offset_median_m": [float(v) for v in np.median(offsets, 0)],
@@ -227,7 +227,6 @@ def scenario_metrics(trace: Trace, th: Thresholds) -> dict:
         timing_err.append(m.contact_timing_errors(trace.contact[ep], trace.dt_physics, trace.step_duration,
                                                   th.settle_s, end))
     vel, td, timing = (np.concatenate(x) if x else np.zeros(0) for x in (vel_err, td_err, timing_err))
-    offsets = _capture_offsets(trace, th)
     out: dict = {
         "command": list(sc.command), "required": sc.required, "episodes": len(fall),
         "survival": m.survival_share(fall), "fall_times_s": [_num(f) for f in fall],
@@ -238,7 +237,7 @@ def scenario_metrics(trace: Trace, th: Thresholds) -> dict:
         "timing_error_median": _num(m.median_or_nan(timing)), "contact_events": len(timing),
     }
     if sc.turn_command is None:
-        out.update(_capture_offset_report(trace, offsets))
+        out.update(_capture_offset_report(trace, _capture_offsets(trace, th)))
     passes = {"survival": out["survival"] >= th.survival}
     if sc.turn_command is None:
         passes["velocity"] = out["velocity_mae"] is not None and out["velocity_mae"] <= th.velocity_mae
