@@ -30,22 +30,20 @@ REPLAYED = ("imu/data", "joint_states", "gait_phase")
 # The live filter started with the simulator; the bag starts when the recorder has discovered
 # the graph (tens of seconds on this loaded machine, the robot held meanwhile), so the replayed
 # filter starts from its initial covariance one sample before the release and converges after
-# it. Measured here: velocity differences 0.09 m/s in the first 0.1 s, below 0.008 m/s after
-# 0.5 s with a policy that balances in place. With the walking in-training policy (0.7 m in
-# 2.5 s) the replay stays within 1.1-1.3 cm and 0.016-0.022 m/s of the live filter over the
-# walk, not exactly on it; the rest of the difference is not isolated yet (suspects: the
-# covariance still converging, an IMU sample meeting a different joint sample when the two
-# topics arrive in the other order). Compared after SETTLE_S, velocities as they are,
-# positions as displacements from the first compared sample (x, y are unobservable, so an
-# early difference would stay), against tolerances 1.5-2 times the worst seen. The position
-# difference grows with the distance walked (1.6-1.9 % of it with walk_v4; the faster
-# walk_v6 policy gave 1.8-2.1 cm over 1.05 m, and 0.031 m/s), so its tolerance is a share of
-# the span travelled.
+# it: offline, two filters started 0.3 s apart on the same bag differ by 2e-3 m/s 0.5 s after
+# the later start and by 1e-4 after 1 s. Otherwise the replay is the run: each IMU sample is
+# filtered with the joint sample and the gait phase of its stamp, whichever order they arrive
+# in (inputs.ImuJointPairing; the recorder logged 80 % of the IMU samples before their joint
+# sample). Measured with the walk_v10 policy over 1.0-1.1 m: worst differences after SETTLE_S
+# 0.2-0.8 mm and 3.2-4.8 mm/s (the first samples; 1e-6 m/s a second later). Before the pairing
+# (the newest joint sample that had arrived, the latest gait phase) they were 1.3-3.2 cm and
+# 0.036-0.061 m/s, growing with the distance walked. Tolerances: about 5 and 3 times the worst.
+# Compared after SETTLE_S, velocities as they are, positions as displacements from the first
+# compared sample (x, y are unobservable, so an early difference would stay).
 SETTLE_S = 0.5  # s of bag time after the first replayed IMU sample
 REPLAY_IMU_TIMEOUT = 0.5  # s, see below
-POSITION_TOLERANCE = 0.01  # m, plus POSITION_TOLERANCE_PER_M of the xy span travelled
-POSITION_TOLERANCE_PER_M = 0.03
-VELOCITY_TOLERANCE = 0.06  # m/s (worst seen 0.031, walk_v6)
+POSITION_TOLERANCE = 0.004  # m
+VELOCITY_TOLERANCE = 0.015  # m/s
 
 
 def _odom_rows(messages: list[Odometry]) -> dict[float, np.ndarray]:
@@ -112,6 +110,5 @@ def test_replayed_sensor_bag_reproduces_the_recorded_odometry(tmp_path: Path, st
     assert np.max(travelled) > 0.03, f"the recorded run hardly moved ({travelled} m): nothing to reproduce"
     print(f"replay: {len(common)} of {len(expected)} odom samples matched by stamp, xy span {travelled.round(3)} m, "
           f"worst position difference {worst_position:.2e} m, worst velocity difference {worst_velocity:.2e} m/s")
-    span = float(np.hypot(*travelled))
-    assert worst_position < POSITION_TOLERANCE + POSITION_TOLERANCE_PER_M * span, (worst_position, span)
+    assert worst_position < POSITION_TOLERANCE
     assert worst_velocity < VELOCITY_TOLERANCE

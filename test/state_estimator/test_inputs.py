@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from state_estimator.inputs import RejectCounter, StampedHistory, imu_problem, stamp_problem
+from state_estimator.inputs import ImuJointPairing, RejectCounter, StampedHistory, imu_problem, stamp_problem
 
 
 def test_stamps_must_increase_and_be_recent() -> None:
@@ -62,3 +62,45 @@ def test_a_second_sample_at_the_newest_stamp_replaces_it() -> None:
     history.add(1.02, "c")
     history.add(1.03, "d")
     assert history.at(1.0) == (1.01, "b2")  # the replacement did not take a slot
+
+
+def test_an_imu_sample_that_arrives_first_waits_for_the_joint_sample_of_its_stamp() -> None:
+    pairing: ImuJointPairing[str, str] = ImuJointPairing(history=5, wait=0.005)
+    assert pairing.add_imu(0.0, "imu0", now=100.0) == []  # no joints yet: held
+    [first] = pairing.add_joints(0.0, "q0")
+    assert (first.stamp, first.imu, first.joints) == (0.0, "imu0", (0.0, "q0"))
+    # joints first, then the IMU sample: released at once with them
+    assert pairing.add_joints(0.01, "q1") == []
+    [second] = pairing.add_imu(0.01, "imu1", now=100.01)
+    assert second.joints == (0.01, "q1")
+    # the IMU sample first, as an executor serving imu/data before joint_states does: it is
+    # not paired with the 10 ms old q1 but with q2 when that comes
+    assert pairing.add_imu(0.02, "imu2", now=100.02) == []
+    [third] = pairing.add_joints(0.02, "q2")
+    assert third.joints == (0.02, "q2")
+
+
+def test_a_held_imu_sample_goes_with_older_joints_when_its_own_do_not_come() -> None:
+    pairing: ImuJointPairing[str, str] = ImuJointPairing(history=5, wait=0.005)
+    pairing.add_joints(0.0, "q0")
+    pairing.add_imu(0.0, "imu0", now=100.0)
+    assert pairing.add_imu(0.01, "imu1", now=100.01) == []
+    assert pairing.release_due(now=100.014) == []  # 4 ms: still waiting
+    [late] = pairing.release_due(now=100.016)
+    assert (late.imu, late.joints) == ("imu1", (0.0, "q0"))  # the node's joint_timeout judges the age
+    # the next IMU sample releases a held one first, in arrival order
+    pairing.add_imu(0.02, "imu2", now=100.02)
+    released = pairing.add_imu(0.03, "imu3", now=100.03)
+    assert [r.imu for r in released] == ["imu2"]
+    pairing.clear()
+    assert pairing.release_due(now=200.0) == []
+
+
+def test_history_before_excludes_the_same_stamp() -> None:
+    history: StampedHistory[str] = StampedHistory(3)
+    assert history.before(1.0) is None
+    history.add(1.0, "a")
+    history.add(2.0, "b")
+    assert history.before(2.0) == (1.0, "a")  # a message stamped at the sample's instant is not before it
+    assert history.before(2.5) == (2.0, "b")
+    assert history.before(1.0) is None

@@ -1,8 +1,9 @@
 """The state_estimator node (`ros2 run state_estimator state_estimator`): a thin shell.
 
 Subscribes imu/data (one filter update per sample), joint_states (mapped by name; each IMU
-sample is paired with the newest joint sample stamped at or before it) and gait_phase
-(latest); publishes odom, feet and diagnostics; serves estimator/reset.
+sample is paired with the joint sample of its stamp, waiting up to joint_wait for it, see
+inputs.ImuJointPairing) and gait_phase (the newest stamped before the IMU sample); publishes
+odom, feet and diagnostics; serves estimator/reset.
 All estimation lives in the pure core (estimator.py, kalman.py, kinematics.py, trust.py).
 
 Frames and conventions (humanoid_common.contract):
@@ -17,8 +18,11 @@ Frames and conventions (humanoid_common.contract):
 - Base height above the stance foot = odom z - the trusted foot's z (in diagnostics too).
 - Without gait_phase (or its stamp more than gait_phase_timeout before the IMU sample's) both
   feet are trusted: the robot is assumed standing. A walking robot must run the planner. The
-  phase is advanced from the planner's stamp to each IMU stamp (message times only), so a
-  replayed bag gives the odometry it recorded.
+  phase is advanced from the planner's stamp to each IMU stamp (message times only). The
+  planner stamps its clock's tick, which lands on an IMU stamp in lockstep, and it may arrive
+  before or after that IMU sample: only phases stamped strictly before the sample are used,
+  so the choice does not depend on arrival order and a replayed bag gives the odometry it
+  recorded.
 """
 
 from __future__ import annotations
@@ -44,7 +48,14 @@ from humanoid_common.ros_io import (
     stamp_to_sec,
 )
 from state_estimator.estimator import BaseStateEstimator, Estimate, EstimatorConfig
-from state_estimator.inputs import RejectCounter, StampedHistory, imu_problem, stamp_problem
+from state_estimator.inputs import (
+    ImuJointPairing,
+    PairedImu,
+    RejectCounter,
+    StampedHistory,
+    imu_problem,
+    stamp_problem,
+)
 from state_estimator.kalman import KalmanConfig, kalman_config_from_dict
 from state_estimator.kinematics import LegKinematics, quat_to_matrix
 from state_estimator.trust import BOTH_TRUSTED, schedule_trust
@@ -52,6 +63,7 @@ from state_estimator.trust import BOTH_TRUSTED, schedule_trust
 NODE_PARAMETERS: dict[str, float] = {
     "imu_timeout": 0.05,
     "joint_timeout": 0.05,
+    "joint_wait": 0.005,
     "gait_phase_timeout": 0.2,
     "gait_phase_max_extrapolation": 0.05,
     "max_stamp_age": 0.5,
@@ -68,6 +80,7 @@ WATCHDOG_PERIOD = 0.01  # s: how often the IMU timeout is checked
 # backlog in order instead of skipping samples (the contract's sensor QoS keeps 1).
 SENSOR_QUEUE = 10
 JOINT_HISTORY = 20  # joint samples kept to pair each IMU sample with its time's
+GAIT_HISTORY = 10  # gait_phase messages kept (100 Hz planner: 0.1 s)
 
 
 def yaw_pose(position: np.ndarray, heading: float) -> Pose:
@@ -139,8 +152,10 @@ class StateEstimatorNode(Node):
         self.state = "waiting"
         self._last_imu_stamp: float | None = None
         self._last_imu_rx: float | None = None
-        self._joints: StampedHistory[tuple[np.ndarray, np.ndarray]] = StampedHistory(JOINT_HISTORY)  # (q, qd)
-        self._gait: dict[str, float] | None = None  # latest gait_phase fields
+        self._last_filtered_stamp: float | None = None  # the IMU sample the filter last took
+        self._pairing: ImuJointPairing[Any, tuple[np.ndarray, np.ndarray]] = ImuJointPairing(
+            JOINT_HISTORY, self._p["joint_wait"])  # imu/data message with (q, qd)
+        self._gaits: StampedHistory[dict[str, float]] = StampedHistory(GAIT_HISTORY)  # gait_phase fields
         self._gait_source = "none (both feet trusted)"
         self._last: Estimate | None = None
         self._last_repair_report = -math.inf  # s, node clock
@@ -170,7 +185,7 @@ class StateEstimatorNode(Node):
             for f in KalmanConfig.__dataclass_fields__.values()
         }
         values.update({f"kalman.{k}": v for k, v in kalman.items()})
-        for key in ("imu_timeout", "joint_timeout", "gait_phase_timeout", "trust_window"):
+        for key in ("imu_timeout", "joint_timeout", "joint_wait", "gait_phase_timeout", "trust_window"):
             if not values[key] > 0.0:
                 raise ValueError(f"parameter {key} must be > 0, got {values[key]}")
         return values
@@ -197,8 +212,10 @@ class StateEstimatorNode(Node):
             self._diag.report(level, message, state=state, rejected=self.rejects.total)
 
     def _trust(self, imu_stamp: float) -> np.ndarray:
-        """Schedule trust from the latest gait phase, or both feet (standing fallback)."""
-        trust = schedule_trust(self._gait, imu_stamp, self._p["gait_phase_timeout"],
+        """Schedule trust from the newest gait phase stamped before the IMU sample, or both
+        feet (standing fallback)."""
+        gait = self._gaits.before(imu_stamp)
+        trust = schedule_trust(None if gait is None else gait[1], imu_stamp, self._p["gait_phase_timeout"],
                                self._p["gait_phase_max_extrapolation"], self._p["trust_window"], self._step_duration)
         if trust is None:
             self._gait_source = "none (both feet trusted)"
@@ -211,7 +228,7 @@ class StateEstimatorNode(Node):
         stamp = stamp_to_sec(msg.header.stamp)
         # the same stamp again is a newer reading of that instant (motor_bridge publishes each
         # bus cycle, stamped with a /clock that lockstep may not have advanced): it replaces
-        newest = self._joints.newest_stamp
+        newest = self._pairing.joints.newest_stamp
         problem = stamp_problem(stamp, None if stamp == newest else newest, self._now(), self._p["max_stamp_age"])
         if problem:
             self._reject("joint_states", problem)
@@ -222,7 +239,8 @@ class StateEstimatorNode(Node):
         except ValueError as err:
             self._reject("joint_states", "bad_joints", str(err))
             return
-        self._joints.add(stamp, (q, qd))
+        for sample in self._pairing.add_joints(stamp, (q, qd)):
+            self._filter(sample, self._now())
 
     def _on_gait_phase(self, msg: Any) -> None:
         label = msg.layout.dim[0].label if msg.layout.dim else contract.GAIT_PHASE_LABEL
@@ -234,7 +252,10 @@ class StateEstimatorNode(Node):
         if not all(math.isfinite(v) for v in fields.values()):
             self._reject("gait_phase", "non_finite")
             return
-        self._gait = fields
+        newest = self._gaits.newest_stamp
+        if newest is not None and fields["stamp"] < newest:
+            self._gaits.clear()  # the planner's clock went back (a simulator reset): start again
+        self._gaits.add(fields["stamp"], fields)
 
     def _on_imu(self, msg: Any) -> None:
         now, stamp = self._now(), stamp_to_sec(msg.header.stamp)
@@ -245,11 +266,17 @@ class StateEstimatorNode(Node):
         if problem:
             self._reject("imu", problem)
             return
-        dt = None if self._last_imu_stamp is None else stamp - self._last_imu_stamp
         self._last_imu_stamp, self._last_imu_rx = stamp, now
+        for sample in self._pairing.add_imu(stamp, msg, now):
+            self._filter(sample, now)
+
+    def _filter(self, sample: PairedImu[Any, tuple[np.ndarray, np.ndarray]], now: float) -> None:
+        """One filter update from an accepted IMU sample and its joint sample."""
+        stamp, joints = sample.stamp, sample.joints
+        dt = None if self._last_filtered_stamp is None else stamp - self._last_filtered_stamp
+        self._last_filtered_stamp = stamp
         if dt is None or dt > self._p["imu_timeout"]:
             self._estimator.reset(keep_position=True)  # start again from the kinematics, never from a stale state
-        joints = self._joints.at(stamp)
         if joints is None:
             self._set_state("waiting", "warn", "waiting for joint_states")
             return
@@ -257,10 +284,11 @@ class StateEstimatorNode(Node):
             self._set_state("stale_joints", "error", "joint_states stale: not publishing")
             self._estimator.reset(keep_position=True)
             return
-        self._update(msg, dt, quat, gyro, accel, now, *joints[1])
+        self._update(sample.imu, dt, now, *joints[1])
 
-    def _update(self, msg: Any, dt: float | None, quat: tuple, gyro: tuple, accel: tuple, now: float,
-                q: np.ndarray, qd: np.ndarray) -> None:
+    def _update(self, msg: Any, dt: float | None, now: float, q: np.ndarray, qd: np.ndarray) -> None:
+        o, g, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
+        quat, gyro, accel = (o.w, o.x, o.y, o.z), (g.x, g.y, g.z), (a.x, a.y, a.z)
         try:
             est = self._estimator.update(dt or 0.0, np.array(quat), np.array(gyro), np.array(accel), q, qd,
                                          self._trust(stamp_to_sec(msg.header.stamp)))
@@ -282,6 +310,8 @@ class StateEstimatorNode(Node):
         self._last = est
 
     def _watchdog(self) -> None:
+        for sample in self._pairing.release_due(self._now()):
+            self._filter(sample, self._now())
         if self._last_imu_rx is None or self.state in ("imu_timeout", "waiting"):
             return
         silent = self._now() - self._last_imu_rx
@@ -289,8 +319,8 @@ class StateEstimatorNode(Node):
             self._estimator.reset(keep_position=True)
             # forget the stamp history: after a simulator reset (clock restarted) every new
             # sample would otherwise be rejected as out of order for ever
-            self._last_imu_stamp = None
-            self._joints.clear()
+            self._last_imu_stamp = self._last_filtered_stamp = None
+            self._pairing.clear()
             self._set_state("imu_timeout", "error", f"no valid imu/data for {silent * 1e3:.0f} ms: not publishing")
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:

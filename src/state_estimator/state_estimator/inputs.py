@@ -6,9 +6,11 @@ from __future__ import annotations
 import bisect
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Generic, TypeVar
 
 T = TypeVar("T")
+S = TypeVar("S")
 
 QUAT_NORM_TOLERANCE = 0.1  # |‖q‖ - 1| above this is not an orientation (a driver bug, not noise)
 
@@ -57,12 +59,8 @@ class RejectCounter:
 
 
 class StampedHistory(Generic[T]):
-    """The last `size` samples by stamp, to pair an IMU sample with the joint state of its time.
-
-    Pairing by stamp instead of "whatever arrived last" makes the estimator's output a
-    function of the messages alone: the same live and replayed from a bag, whichever of two
-    topics the executor happens to serve first.
-    """
+    """The last `size` samples by stamp, to pair an IMU sample with the joint state (or gait
+    phase) of its time: pairing by stamp instead of "whatever arrived last"."""
 
     def __init__(self, size: int) -> None:
         self.size = size
@@ -87,6 +85,11 @@ class StampedHistory(Generic[T]):
         i = max(bisect.bisect_right(self._stamps, stamp + 1e-9) - 1, 0)
         return self._stamps[i], self._values[i]
 
+    def before(self, stamp: float) -> tuple[float, T] | None:
+        """The newest sample stamped strictly before `stamp` (by more than 1 ns); None if none."""
+        i = bisect.bisect_left(self._stamps, stamp - 1e-9) - 1
+        return (self._stamps[i], self._values[i]) if i >= 0 else None
+
     @property
     def newest_stamp(self) -> float | None:
         return self._stamps[-1] if self._stamps else None
@@ -94,3 +97,68 @@ class StampedHistory(Generic[T]):
     def clear(self) -> None:
         self._stamps.clear()
         self._values.clear()
+
+
+@dataclass
+class PairedImu(Generic[S, T]):
+    """An IMU sample released for filtering with the joint sample of its time (None: none yet)."""
+
+    stamp: float
+    imu: S
+    joints: tuple[float, T] | None
+
+
+class ImuJointPairing(Generic[S, T]):
+    """Pairs each IMU sample with the joint sample of its own stamp, whichever arrives first.
+
+    A simulator publishes joint_states and imu/data with one stamp, a hardware bridge within a
+    bus cycle of each other; which the node's executor serves first is chance. Pairing the IMU
+    sample with whatever joints had arrived would use the previous joint sample (10 ms old at
+    100 Hz) about as often as not, so the odometry would depend on arrival order: different
+    live and replayed from a bag. An IMU sample that arrives before its joint sample is held
+    until a joint sample stamped at or after it arrives, the next IMU sample arrives, or
+    `wait` s have passed (release_due); then it takes the newest joint sample at or before its
+    stamp. Samples are released in the order they arrived.
+    """
+
+    def __init__(self, history: int, wait: float) -> None:
+        self.joints: StampedHistory[T] = StampedHistory(history)
+        self.wait = wait
+        self._pending: tuple[float, S, float] | None = None  # (stamp, imu sample, arrival time)
+
+    def _release(self) -> list[PairedImu[S, T]]:
+        if self._pending is None:
+            return []
+        stamp, imu, _ = self._pending
+        self._pending = None
+        return [PairedImu(stamp, imu, self.joints.at(stamp))]
+
+    def _joints_reached(self, stamp: float) -> bool:
+        newest = self.joints.newest_stamp
+        return newest is not None and newest >= stamp - 1e-9
+
+    def add_imu(self, stamp: float, imu: S, now: float) -> list[PairedImu[S, T]]:
+        """Accept an IMU sample; the samples ready for filtering, oldest first."""
+        released = self._release()  # the held sample's joint sample never came: it goes first
+        self._pending = (stamp, imu, now)
+        if self._joints_reached(stamp):
+            released += self._release()
+        return released
+
+    def add_joints(self, stamp: float, joints: T) -> list[PairedImu[S, T]]:
+        """Accept a joint sample; the held IMU sample if this one reaches its stamp."""
+        self.joints.add(stamp, joints)
+        if self._pending is not None and self._joints_reached(self._pending[0]):
+            return self._release()
+        return []
+
+    def release_due(self, now: float) -> list[PairedImu[S, T]]:
+        """The held IMU sample once it has waited `wait` s (its joint sample is late or lost)."""
+        if self._pending is not None and now - self._pending[2] >= self.wait:
+            return self._release()
+        return []
+
+    def clear(self) -> None:
+        """Forget the joint history and the held sample (after a clock restart)."""
+        self.joints.clear()
+        self._pending = None
