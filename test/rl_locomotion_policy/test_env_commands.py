@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from humanoid_common.geometry import wrap_angle, yaw_of
 from humanoid_common.robot import load_robot_config
@@ -15,7 +16,8 @@ ROBOT = load_robot_config()
 
 
 def _env(**changes: object) -> StepTrackingEnv:
-    cfg = replace(EnvConfig(), num_envs=256, nthread=1, randomization=None, zero_command_fraction=0.0, **changes)
+    settings: dict[str, object] = {"num_envs": 256, "nthread": 1, "randomization": None, "zero_command_fraction": 0.0}
+    cfg = replace(EnvConfig(), **{**settings, **changes})
     return StepTrackingEnv(cfg, ROBOT)
 
 
@@ -37,3 +39,13 @@ def test_box_sampling_is_the_papers_square_independent_of_yaw() -> None:
     off = wrap_angle(np.arctan2(env.command[:, 1], env.command[:, 0]) - yaw)
     assert np.abs(off).max() > 2.5  # commands point anywhere relative to the robot
     env.close()
+
+
+def test_the_zero_command_share_is_the_configured_fraction() -> None:
+    env = _env(command_sampling="heading", max_command=1.0, zero_command_fraction=0.25, seed=3)
+    zero = np.all(env.command == 0.0, axis=1)
+    # 256 draws of a 0.25 chance: 64 expected, sd 7; continuous speeds are never exactly 0
+    assert 40 < zero.sum() < 90
+    env.close()
+    with pytest.raises(ValueError, match="zero_command_fraction"):
+        _env(zero_command_fraction=1.5)

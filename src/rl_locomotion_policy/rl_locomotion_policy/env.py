@@ -74,6 +74,8 @@ class StepTrackingEnv:
             raise ValueError("policy_dt must be a multiple of physics_dt")
         if config.planner_com not in ("rigid_offset", "whole_body"):
             raise ValueError(f"planner_com {config.planner_com!r} not in ('rigid_offset', 'whole_body')")
+        if not 0.0 <= config.zero_command_fraction <= 1.0:
+            raise ValueError(f"zero_command_fraction must be in [0, 1], got {config.zero_command_fraction}")
         self.max_episode_length = round(config.episode_length_s / config.policy_dt)
         self.rng = np.random.default_rng(config.seed)
         self.base_model = load_model(self.robot, config.physics_dt)

@@ -79,6 +79,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--max-command-turn", type=float, default=3.141592653589793,
                    help="rad: with heading sampling, how far the command direction may be from the yaw")
     p.add_argument("--velocity-sigma", type=float, default=0.25, help="sigma of r_vt (paper: 0.25)")
+    p.add_argument("--zero-command-fraction", type=float, default=EnvConfig.zero_command_fraction,
+                   help="share of sampled commands set to zero (standing / stepping in place)")
     p.add_argument("--planner-com", choices=("rigid_offset", "whole_body"), default="rigid_offset",
                    help="the CoM the planner reads: base + offset (as the graph) or the true whole-body CoM")
     p.add_argument("--action-std", type=float, default=None,
@@ -95,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     env_cfg = replace(EnvConfig(), num_envs=args.num_envs, seed=args.seed, physics_dt=args.physics_dt,
                       nthread=args.threads, max_command=args.max_command, command_sampling=args.command_sampling,
                       max_command_turn=args.max_command_turn, velocity_sigma=args.velocity_sigma,
-                      planner_com=args.planner_com)
+                      planner_com=args.planner_com, zero_command_fraction=args.zero_command_fraction)
     env = StepTrackingEnv(env_cfg)
     cfg = ppo_runner_config(args.run_dir.name, args.save_interval, args.epochs, args.mini_batches, args.init_std)
     args.run_dir.mkdir(parents=True, exist_ok=True)
