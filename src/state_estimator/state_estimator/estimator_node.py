@@ -91,6 +91,12 @@ def yaw_pose(position: np.ndarray, heading: float) -> Pose:
     return pose
 
 
+def imu_vectors(msg: Any) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+    """(quaternion wxyz, gyro, accelerometer) of a sensor_msgs/Imu."""
+    o, g, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
+    return (o.w, o.x, o.y, o.z), (g.x, g.y, g.z), (a.x, a.y, a.z)
+
+
 def imu_covariance(values: Any, default: float) -> np.ndarray:
     """(3, 3) covariance from an Imu covariance field; default * I when unknown (-1 or all 0)."""
     cov = np.asarray(values, dtype=float).reshape(3, 3)
@@ -259,8 +265,7 @@ class StateEstimatorNode(Node):
 
     def _on_imu(self, msg: Any) -> None:
         now, stamp = self._now(), stamp_to_sec(msg.header.stamp)
-        o, g, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
-        quat, gyro, accel = (o.w, o.x, o.y, o.z), (g.x, g.y, g.z), (a.x, a.y, a.z)
+        quat, gyro, accel = imu_vectors(msg)
         problem = imu_problem(quat, gyro, accel) or stamp_problem(
             stamp, self._last_imu_stamp, now, self._p["max_stamp_age"])
         if problem:
@@ -287,8 +292,7 @@ class StateEstimatorNode(Node):
         self._update(sample.imu, dt, now, *joints[1])
 
     def _update(self, msg: Any, dt: float | None, now: float, q: np.ndarray, qd: np.ndarray) -> None:
-        o, g, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
-        quat, gyro, accel = (o.w, o.x, o.y, o.z), (g.x, g.y, g.z), (a.x, a.y, a.z)
+        quat, gyro, accel = imu_vectors(msg)
         try:
             est = self._estimator.update(dt or 0.0, np.array(quat), np.array(gyro), np.array(accel), q, qd,
                                          self._trust(stamp_to_sec(msg.header.stamp)))
