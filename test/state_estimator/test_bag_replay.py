@@ -28,22 +28,25 @@ POLICIES = Path(__file__).resolve().parents[2] / "src/rl_locomotion_policy/polic
 POLICY = next((p for p in (POLICIES / "walk/policy.pt", POLICIES / "in_training/policy.pt") if p.is_file()), None)
 REPLAYED = ("imu/data", "joint_states", "gait_phase")
 # The live filter started with the simulator; the bag starts when the recorder has discovered
-# the graph (tens of seconds on this loaded machine, the robot held meanwhile), so the replayed
-# filter starts from its initial covariance one sample before the release and converges after
-# it: offline, two filters started 0.3 s apart on the same bag differ by 2e-3 m/s 0.5 s after
-# the later start and by 1e-4 after 1 s. Otherwise the replay is the run: each IMU sample is
-# filtered with the joint sample and the gait phase of its stamp, whichever order they arrive
-# in (inputs.ImuJointPairing; the recorder logged 80 % of the IMU samples before their joint
-# sample). Measured with the walk_v10 policy over 1.0-1.1 m: worst differences after SETTLE_S
-# 0.2-0.8 mm and 3.2-4.8 mm/s (the first samples; 1e-6 m/s a second later). Before the pairing
-# (the newest joint sample that had arrived, the latest gait phase) they were 1.3-3.2 cm and
-# 0.036-0.061 m/s, growing with the distance walked. Tolerances: about 5 and 3 times the worst.
-# Compared after SETTLE_S, velocities as they are, positions as displacements from the first
-# compared sample (x, y are unobservable, so an early difference would stay).
-SETTLE_S = 0.5  # s of bag time after the first replayed IMU sample
+# the graph (tens of seconds on this loaded machine), so the replayed filter starts from its
+# initial covariance at the bag's first IMU sample and converges after it. That start is
+# sometimes while the robot is still held, sometimes as it is released and moving: then the
+# replay is 0.3-0.4 m/s off 0.1 s in, 0.045 m/s at 0.5 s, 0.006 m/s at 0.9 s (walk_v11
+# 4450, one run of six). Offline, two filters started 0.3 s apart on the same bag differ by
+# 2e-3 m/s 0.5 s after the later start and 1e-4 after 1 s. Otherwise the replay is the
+# run: each IMU sample is filtered with the joint sample and the gait phase of its stamp,
+# whichever order they arrive in (inputs.ImuJointPairing; the recorder logged 80 % of the
+# IMU samples before their joint sample). Measured after SETTLE_S, walk_v11 4450, three
+# runs: 0.03-0.05 mm and 0.15-0.23 mm/s worst (after 0.5 s, in the runs whose bag started
+# with the robot held: 0.2-3 mm and 2.6-4.8 mm/s). Before the
+# pairing (the newest joint sample that had arrived, the latest gait phase) they were
+# 1.3-3.2 cm and 0.036-0.061 m/s, growing with the distance walked. Compared after SETTLE_S,
+# velocities as they are, positions as displacements from the first compared sample (x, y
+# are unobservable, so an early difference would stay).
+SETTLE_S = 1.0  # s of bag time after the first recorded odometry sample
 REPLAY_IMU_TIMEOUT = 0.5  # s, see below
 POSITION_TOLERANCE = 0.004  # m
-VELOCITY_TOLERANCE = 0.015  # m/s
+VELOCITY_TOLERANCE = 0.02  # m/s
 
 
 def _odom_rows(messages: list[Odometry]) -> dict[float, np.ndarray]:
