@@ -32,7 +32,8 @@ REPLAYED = ("imu/data", "joint_states", "gait_phase")
 # initial covariance at the bag's first IMU sample and converges after it. That start is
 # sometimes while the robot is still held, sometimes as it is released and moving: then the
 # replay is 0.3-0.4 m/s off 0.1 s in, 0.045 m/s at 0.5 s, 0.006 m/s at 0.9 s (walk_v11
-# 4450, one run of six). Offline, two filters started 0.3 s apart on the same bag differ by
+# 4450; two runs of eight compared from 0.5 s failed, 0.045 and 0.85 m/s, the first of them
+# traced to this). Offline, two filters started 0.3 s apart on the same bag differ by
 # 2e-3 m/s 0.5 s after the later start and 1e-4 after 1 s. Otherwise the replay is the
 # run: each IMU sample is filtered with the joint sample and the gait phase of its stamp,
 # whichever order they arrive in (inputs.ImuJointPairing; the recorder logged 80 % of the
