@@ -25,7 +25,7 @@ from humanoid_common.geometry import rigid_offset_com, rotate, rotate_inverse
 from humanoid_common.robot import RobotConfig, load_robot_config
 from lip_footstep_planner.gait import gait_state
 from lip_footstep_planner.planner import FootstepPlanner, PlannerConfig
-from rl_locomotion_policy.env_config import EnvConfig
+from rl_locomotion_policy.env_config import PLANNER_COMS, EnvConfig
 from rl_locomotion_policy.observation import (
     OBSERVATION_SIZE,
     RobotState,
@@ -72,8 +72,8 @@ class StepTrackingEnv:
         self.substeps = round(config.policy_dt / config.physics_dt)
         if abs(self.substeps * config.physics_dt - config.policy_dt) > 1e-9:
             raise ValueError("policy_dt must be a multiple of physics_dt")
-        if config.planner_com not in ("rigid_offset", "whole_body"):
-            raise ValueError(f"planner_com {config.planner_com!r} not in ('rigid_offset', 'whole_body')")
+        if config.planner_com not in PLANNER_COMS:
+            raise ValueError(f"planner_com {config.planner_com!r} not in {PLANNER_COMS}")
         if not 0.0 <= config.zero_command_fraction <= 1.0:
             raise ValueError(f"zero_command_fraction must be in [0, 1], got {config.zero_command_fraction}")
         self.max_episode_length = round(config.episode_length_s / config.policy_dt)

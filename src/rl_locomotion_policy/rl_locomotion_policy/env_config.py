@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 from humanoid_common.geometry import FALL_MAX_TILT, FALL_MIN_BASE_HEIGHT
 from rl_locomotion_policy.rewards import RewardWeights
 
+PLANNER_COMS = ("rigid_offset", "whole_body")  # EnvConfig.planner_com choices
+
 
 @dataclass(frozen=True)
 class DomainRandomization:

@@ -30,7 +30,7 @@ import torch
 
 from rl_locomotion_policy.contract import contract_for
 from rl_locomotion_policy.env import StepTrackingEnv
-from rl_locomotion_policy.env_config import EnvConfig
+from rl_locomotion_policy.env_config import PLANNER_COMS, EnvConfig
 from rl_locomotion_policy.export import export_onnx, export_torchscript
 from rl_locomotion_policy.train_config import ppo_runner_config
 
@@ -81,7 +81,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--velocity-sigma", type=float, default=0.25, help="sigma of r_vt (paper: 0.25)")
     p.add_argument("--zero-command-fraction", type=float, default=EnvConfig.zero_command_fraction,
                    help="share of sampled commands set to zero (standing / stepping in place)")
-    p.add_argument("--planner-com", choices=("rigid_offset", "whole_body"), default="rigid_offset",
+    p.add_argument("--planner-com", choices=PLANNER_COMS, default=EnvConfig.planner_com,
                    help="the CoM the planner reads: base + offset (as the graph) or the true whole-body CoM")
     p.add_argument("--action-std", type=float, default=None,
                    help="set the action noise std after loading --resume (to explore again)")
