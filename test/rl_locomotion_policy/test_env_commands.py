@@ -49,3 +49,10 @@ def test_the_zero_command_share_is_the_configured_fraction() -> None:
     env.close()
     with pytest.raises(ValueError, match="zero_command_fraction"):
         _env(zero_command_fraction=1.5)
+
+
+def test_a_non_positive_reward_sigma_is_refused() -> None:
+    with pytest.raises(ValueError, match=r"step_sigma 0\.0"):
+        _env(step_sigma=0.0)
+    with pytest.raises(ValueError, match=r"velocity_sigma -0\.1"):
+        _env(velocity_sigma=-0.1)

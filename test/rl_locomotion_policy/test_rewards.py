@@ -52,6 +52,10 @@ def test_task_terms_by_hand() -> None:
     # left stance (phi < 0) with the left foot alone, 0.25 m short of its step (0.45 vs 0.2)
     r_left = _inputs(contacts=np.array([[False, True]]), contact_schedule=np.array([-0.5]))
     assert R.contact_schedule(r_left)[0] == pytest.approx(0.5 * np.exp(-0.25 / 0.25))
+    # the placement option sharpens r_cs alone: 0.25 m short at step_sigma 0.1 keeps e^-2.5
+    r_left.step_sigma = 0.1
+    assert R.contact_schedule(r_left)[0] == pytest.approx(0.5 * np.exp(-2.5))
+    assert R.base_height(r_left)[0] == pytest.approx(R.base_height(_inputs())[0])
 
 
 def test_heading_error_wraps_around_pi() -> None:

@@ -76,6 +76,9 @@ class StepTrackingEnv:
             raise ValueError(f"planner_com {config.planner_com!r} not in {PLANNER_COMS}")
         if not 0.0 <= config.zero_command_fraction <= 1.0:
             raise ValueError(f"zero_command_fraction must be in [0, 1], got {config.zero_command_fraction}")
+        if not (config.velocity_sigma > 0.0 and config.step_sigma > 0.0):
+            raise ValueError(f"reward sigmas must be positive, got velocity_sigma {config.velocity_sigma}, "
+                             f"step_sigma {config.step_sigma}")
         self.max_episode_length = round(config.episode_length_s / config.policy_dt)
         self.rng = np.random.default_rng(config.seed)
         self.base_model = load_model(self.robot, config.physics_dt)
@@ -328,7 +331,7 @@ class StepTrackingEnv:
             hip_indices=self.hip_indices, actions=cfg.action_scale * self.actions,
             last_actions=cfg.action_scale * self.last_actions,
             last_last_actions=cfg.action_scale * self.last_last_actions, dt=cfg.policy_dt, terminated=terminated,
-            velocity_sigma=cfg.velocity_sigma,
+            velocity_sigma=cfg.velocity_sigma, step_sigma=cfg.step_sigma,
         )
         reward, terms = compute_rewards(inputs, cfg.rewards)
         reward[bad] = 0.0

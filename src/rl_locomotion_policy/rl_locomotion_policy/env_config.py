@@ -44,6 +44,7 @@ class EnvConfig:
     command_sampling: str = "box"
     max_command_turn: float = 3.141592653589793  # rad, "heading" sampling only
     velocity_sigma: float = 0.25  # sigma of r_vt (paper 0.25; see rewards.RewardInputs)
+    step_sigma: float = 0.25  # sigma of r_cs (paper 0.25; see rewards.RewardInputs)
     # the CoM the planner's eq. 2 and 7 read: "rigid_offset" = base + the CoM offset at q_ref
     # (geometry.rigid_offset_com, what the deployed planner computes from odometry, so the
     # targets are the same in training and in the graph), "whole_body" = the true CoM

@@ -42,6 +42,9 @@ class RewardInputs:
     # stands still under a 0.5 m/s command keeps 64 % of r_vt, too little pull to walk in the
     # few million samples we can afford; 0.05 leaves it 11 %. See docs/training.md.
     velocity_sigma: float = 0.25
+    # r_cs's own sigma (paper: the common 0.25). Our option against a placement bias: at 0.25
+    # a foot 4 cm short of its step keeps 85 % of r_cs; 0.1 leaves it 67 %. docs/training.md.
+    step_sigma: float = 0.25
 
 
 def base_height(r: RewardInputs) -> np.ndarray:
@@ -63,7 +66,8 @@ def velocity_tracking(r: RewardInputs) -> np.ndarray:
 
 
 def contact_schedule(r: RewardInputs) -> np.ndarray:
-    """r_cs / 9 = (1_r - 1_l) phi_contact exp(-|p_hat - p| / sigma) (paper eq. of r_cs).
+    """r_cs / 9 = (1_r - 1_l) phi_contact exp(-|p_hat - p| / sigma) (paper eq. of r_cs), with
+    sigma = step_sigma.
 
     p_hat and p: the desired step and the position of the foot the schedule puts in stance
     (right for phi_contact >= 0, left otherwise): that foot must stand where it was sent,
@@ -76,7 +80,7 @@ def contact_schedule(r: RewardInputs) -> np.ndarray:
     rows = np.arange(len(stance))
     dist = np.linalg.norm(r.steps_pos[rows, stance] - r.state.feet_pos[rows, stance], axis=-1)
     contact = r.contacts[:, 0].astype(float) - r.contacts[:, 1].astype(float)
-    return contact * r.contact_schedule * np.exp(-dist / r.sigma)
+    return contact * r.contact_schedule * np.exp(-dist / r.step_sigma)
 
 
 def torques(r: RewardInputs) -> np.ndarray:

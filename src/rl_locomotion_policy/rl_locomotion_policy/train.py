@@ -79,6 +79,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--max-command-turn", type=float, default=3.141592653589793,
                    help="rad: with heading sampling, how far the command direction may be from the yaw")
     p.add_argument("--velocity-sigma", type=float, default=0.25, help="sigma of r_vt (paper: 0.25)")
+    p.add_argument("--step-sigma", type=float, default=EnvConfig.step_sigma, help="sigma of r_cs (paper: 0.25)")
     p.add_argument("--zero-command-fraction", type=float, default=EnvConfig.zero_command_fraction,
                    help="share of sampled commands set to zero (standing / stepping in place)")
     p.add_argument("--planner-com", choices=PLANNER_COMS, default=EnvConfig.planner_com,
@@ -97,7 +98,8 @@ def main(argv: list[str] | None = None) -> int:
     env_cfg = replace(EnvConfig(), num_envs=args.num_envs, seed=args.seed, physics_dt=args.physics_dt,
                       nthread=args.threads, max_command=args.max_command, command_sampling=args.command_sampling,
                       max_command_turn=args.max_command_turn, velocity_sigma=args.velocity_sigma,
-                      planner_com=args.planner_com, zero_command_fraction=args.zero_command_fraction)
+                      step_sigma=args.step_sigma, planner_com=args.planner_com,
+                      zero_command_fraction=args.zero_command_fraction)
     env = StepTrackingEnv(env_cfg)
     cfg = ppo_runner_config(args.run_dir.name, args.save_interval, args.epochs, args.mini_batches, args.init_std)
     args.run_dir.mkdir(parents=True, exist_ok=True)
