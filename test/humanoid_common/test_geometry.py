@@ -70,3 +70,10 @@ def test_gravity_fall_reason_is_fall_reason_on_projected_gravity() -> None:
     g = projected_gravity(quat)
     assert gravity_fall_reason(g[0], g[1], 0.6) == fall_reason(quat, 0.6) != ""
     assert gravity_fall_reason(0.0, 0.0, 0.29) == fall_reason(np.array([1.0, 0, 0, 0]), 0.29) != ""
+
+
+def test_quat_to_matrix_normalises_its_input() -> None:
+    quat = np.array([0.9, 0.1, 0.3, -0.2])
+    expected = np.empty(9)
+    mujoco.mju_quat2Mat(expected, quat / np.linalg.norm(quat))
+    np.testing.assert_allclose(quat_to_matrix(quat * 3.0), expected.reshape(3, 3))

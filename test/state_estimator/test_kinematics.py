@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 import pytest
 
+from humanoid_common.geometry import quat_to_matrix
 from humanoid_common.robot import load_robot_config
-from state_estimator.kinematics import LegKinematics, quat_to_matrix, skew, toe_weight
+from state_estimator.kinematics import LegKinematics, skew, toe_weight
 
 ROBOT = load_robot_config()
 
@@ -68,13 +68,6 @@ def test_jacobian_matches_finite_differences(kin: LegKinematics) -> None:
         np.testing.assert_allclose(jac[:, :, j], column, atol=1e-7)
     # each sole depends on its own leg only
     assert np.all(jac[0][:, 5:] == 0) and np.all(jac[1][:, :5] == 0)
-
-
-def test_quat_to_matrix_matches_mujoco() -> None:
-    quat = np.array([0.9, 0.1, 0.3, -0.2])
-    expected = np.empty(9)
-    mujoco.mju_quat2Mat(expected, quat / np.linalg.norm(quat))
-    np.testing.assert_allclose(quat_to_matrix(quat * 3.0), expected.reshape(3, 3))
 
 
 def test_bad_joint_name_is_named() -> None:

@@ -11,9 +11,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from humanoid_common.geometry import quat_to_matrix
 from humanoid_common.robot import load_robot_config
 from state_estimator.estimator import BaseStateEstimator, EstimatorConfig
-from state_estimator.kinematics import LegKinematics, quat_to_matrix
+from state_estimator.kinematics import LegKinematics
 from state_estimator.synthetic import SyntheticWalk, WalkSpec, base_attitude, generate_walk
 from state_estimator.trust import foot_trust
 

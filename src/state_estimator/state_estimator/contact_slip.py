@@ -30,10 +30,11 @@ import yaml
 
 from humanoid_common.bag_io import BagError, open_reader, read_messages
 from humanoid_common.contract import decode_gait_phase
+from humanoid_common.geometry import quat_to_matrix
 from humanoid_common.paths import config_file
 from humanoid_common.robot import load_robot_config
 from humanoid_common.ros_io import stamp_to_sec
-from state_estimator.kinematics import CONTACT_POINTS, LegKinematics, quat_to_matrix
+from state_estimator.kinematics import CONTACT_POINTS, LegKinematics
 from state_estimator.trust import schedule_trust
 
 FULL_TRUST = 0.99

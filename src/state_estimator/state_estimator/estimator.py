@@ -11,8 +11,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from humanoid_common.geometry import quat_to_matrix
 from state_estimator.kalman import P_BASE, P_FOOT, V_BASE, KalmanConfig, LinearKalmanFilter, world_acceleration
-from state_estimator.kinematics import FeetKinematics, LegKinematics, quat_to_matrix
+from state_estimator.kinematics import FeetKinematics, LegKinematics
 from state_estimator.trust import kinematic_contact
 
 

@@ -38,6 +38,7 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from humanoid_common import contract
+from humanoid_common.geometry import quat_to_matrix
 from humanoid_common.robot import load_robot_config
 from humanoid_common.ros_io import (
     Diagnostics,
@@ -57,7 +58,7 @@ from state_estimator.inputs import (
     stamp_problem,
 )
 from state_estimator.kalman import KalmanConfig, kalman_config_from_dict
-from state_estimator.kinematics import LegKinematics, quat_to_matrix
+from state_estimator.kinematics import LegKinematics
 from state_estimator.trust import BOTH_TRUSTED, schedule_trust
 
 NODE_PARAMETERS: dict[str, float] = {

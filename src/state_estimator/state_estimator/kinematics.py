@@ -49,15 +49,6 @@ class FeetKinematics:
     toe_minus_heel: np.ndarray | None = None
 
 
-def quat_to_matrix(quat_wxyz: np.ndarray) -> np.ndarray:
-    """Rotation matrix (3, 3) of a unit quaternion (w, x, y, z); normalises the input."""
-    quat = np.asarray(quat_wxyz, dtype=float)
-    quat = quat / np.linalg.norm(quat)
-    mat = np.empty(9)
-    mujoco.mju_quat2Mat(mat, quat)
-    return mat.reshape(3, 3)
-
-
 def yaw_of(rotation: np.ndarray) -> float:
     """Heading (rad) of a frame's x axis projected on the ground plane: atan2(R_yx, R_xx)."""
     return float(np.arctan2(rotation[1, 0], rotation[0, 0]))
