@@ -37,8 +37,9 @@ def test_trained_policy_exports_and_reloads_with_its_contract(smoke_run: Path) -
 def test_resume_from_checkpoint_and_corrupt_checkpoint(smoke_run: Path, tmp_path: Path) -> None:
     from rl_locomotion_policy.train import main
 
+    # resumed with the left-right mirror loss on (symmetry.py): it trains through rsl-rl's extension
     assert main(["--iterations", "1", "--num-envs", "8", "--run-dir", str(tmp_path / "r"), "--threads", "1",
-                 "--resume", str(smoke_run / "model_1.pt")]) == 0
+                 "--resume", str(smoke_run / "model_1.pt"), "--mirror-loss", "0.5"]) == 0
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"not a checkpoint")
     assert main(["--iterations", "1", "--num-envs", "8", "--run-dir", str(tmp_path / "r2"), "--threads", "1",

@@ -6,7 +6,8 @@ from typing import Any
 
 
 def ppo_runner_config(
-    run_name: str, save_interval: int = 25, epochs: int = 5, mini_batches: int = 4, init_std: float = 1.0
+    run_name: str, save_interval: int = 25, epochs: int = 5, mini_batches: int = 4, init_std: float = 1.0,
+    mirror_loss: float = 0.0,
 ) -> dict[str, Any]:
     """The OnPolicyRunner configuration.
 
@@ -16,12 +17,21 @@ def ppo_runner_config(
     CPU adaptation: 1024 environments instead of 4096 (env.num_envs), nothing else changed
     by default; epochs, mini-batches and the initial noise std are arguments (see
     docs/training.md for the values of the shipped run and why).
+    mirror_loss > 0: rsl-rl's symmetry extension with that mirror-loss coefficient and our
+    left-right mirror (symmetry.py; not in the paper, against the limp of docs/training.md
+    "Session 6"); 0 leaves it off.
     """
+    if mirror_loss < 0.0:
+        raise ValueError(f"mirror_loss must be >= 0, got {mirror_loss}")
     model = {
         "class_name": "MLPModel",
         "hidden_dims": [256, 256, 256],
         "activation": "elu",
         "obs_normalization": True,
+    }
+    symmetry = None if mirror_loss == 0.0 else {
+        "data_augmentation_func": "rl_locomotion_policy.symmetry:augment_with_mirror",
+        "use_data_augmentation": False, "use_mirror_loss": True, "mirror_loss_coeff": mirror_loss,
     }
     return {
         "num_steps_per_env": 24,
@@ -44,6 +54,7 @@ def ppo_runner_config(
             "use_clipped_value_loss": True,
             "schedule": "adaptive",
             "desired_kl": 0.01,
+            "symmetry_cfg": symmetry,
         },
         "actor": {**model, "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": init_std}},
         "critic": dict(model),
