@@ -290,13 +290,13 @@ class StateEstimatorNode(Node):
             self._set_state("stale_joints", "error", "joint_states stale: not publishing")
             self._estimator.reset(keep_position=True)
             return
-        self._update(sample.imu, dt, now, *joints[1])
+        self._update(sample.imu, stamp, dt, now, *joints[1])
 
-    def _update(self, msg: Any, dt: float | None, now: float, q: np.ndarray, qd: np.ndarray) -> None:
+    def _update(self, msg: Any, stamp: float, dt: float | None, now: float, q: np.ndarray, qd: np.ndarray) -> None:
         quat, gyro, accel = imu_vectors(msg)
         try:
             est = self._estimator.update(dt or 0.0, np.array(quat), np.array(gyro), np.array(accel), q, qd,
-                                         self._trust(stamp_to_sec(msg.header.stamp)))
+                                         self._trust(stamp))
         except ValueError as err:
             self._reject("estimator", "bad_input", str(err))
             return
