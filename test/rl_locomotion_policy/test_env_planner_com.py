@@ -55,3 +55,23 @@ def test_training_plans_with_the_rigid_offset_com() -> None:
 def test_unknown_planner_com_is_refused() -> None:
     with pytest.raises(ValueError, match="planner_com"):
         _env(planner_com="pelvis")
+
+
+def test_replan_moves_the_swing_target_within_a_step_and_step_start_planning_does_not() -> None:
+    """With zero residual actions the crouched robot sags and drifts, so its capture point leaves
+    the LIP prediction: re-planning (as the graph's node) follows it inside step 0, the
+    paper's training planner keeps the step-start target."""
+    import torch
+
+    moved = {}
+    for replan in (False, True):
+        env = _env(planner_replan=replan, seed=5)
+        env.set_commands(np.tile([0.8, 0.0], (4, 1)), restart_plan=True)
+        env.step(torch.zeros(4, 10))  # step 0 planned (left foot swings)
+        first = env.planner.plan.targets[:, 1].copy()
+        for _ in range(20):  # 0.2 s, still inside the 0.35 s step 0
+            env.step(torch.zeros(4, 10))
+        moved[replan] = np.abs(env.planner.plan.targets[:, 1] - first).max()
+        env.close()
+    assert moved[False] == 0.0
+    assert moved[True] > 1e-3

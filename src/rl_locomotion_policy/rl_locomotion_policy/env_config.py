@@ -52,6 +52,10 @@ class EnvConfig:
     # which eq. 7 makes ~4 cm of target)
     planner_com: str = "rigid_offset"
     zero_command_fraction: float = 0.1
+    # False: the planner plans each step at its start (the paper's training, Sec. III last
+    # paragraph); True: it re-plans at every policy tick with the remaining dT, as the graph's
+    # planner node does (config/lip_footstep_planner.yaml replan_mode every_tick)
+    planner_replan: bool = False
     action_scale: float = 1.0  # q_des = q_ref + action_scale * a (the paper: q_ref + a)
     action_clip: float = 1.5  # |a| bound, rad of residual
     contact_force_threshold: float = 1.0  # N, a touch sensor above this = contact

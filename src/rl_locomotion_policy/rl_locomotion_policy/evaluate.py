@@ -87,15 +87,17 @@ SCENARIOS: tuple[Scenario, ...] = (
 SCENARIO_NAMES = tuple(s.name for s in SCENARIOS)
 
 
-def evaluation_env_config(episodes: int, duration_s: float, seed: int, threads: int = 2) -> EnvConfig:
+def evaluation_env_config(episodes: int, duration_s: float, seed: int, threads: int = 2,
+                          replan: bool = False) -> EnvConfig:
     """The evaluation environment: 1 kHz physics, nominal model, pushes that add 0.3 m/s in a
     random horizontal direction every 5 s, no observation noise, commands never resampled,
-    base yaw 0 at the start, no time-out within the episode."""
+    base yaw 0 at the start, no time-out within the episode. replan: the planner re-plans
+    every policy tick (as the graph's planner node) instead of at each step start."""
     dr = DomainRandomization(friction=(1.0, 1.0), torso_mass_delta=(0.0, 0.0), push_interval_s=5.0,
                              push_velocity=0.3, push_mode="add", model_variants=1, obs_noise=())
     return replace(EnvConfig(), num_envs=episodes, physics_dt=0.001, episode_length_s=duration_s + 1.0,
                    command_resample_s=1e9, zero_command_fraction=0.0, init_yaw_range=0.0, seed=seed,
-                   nthread=threads, randomization=dr)
+                   nthread=threads, randomization=dr, planner_replan=replan)
 
 
 @dataclass
@@ -125,9 +127,9 @@ class Trace:
 
 
 def run_scenario(policy: LoadedPolicy, scenario: Scenario, episodes: int, duration_s: float, seed: int,
-                 robot: RobotConfig, threads: int = 2) -> Trace:
+                 robot: RobotConfig, threads: int = 2, replan: bool = False) -> Trace:
     """Roll the policy out for `episodes` parallel episodes of duration_s (s)."""
-    cfg = evaluation_env_config(episodes, duration_s, seed, threads)
+    cfg = evaluation_env_config(episodes, duration_s, seed, threads, replan)
     env = StepTrackingEnv(cfg, robot)
     try:
         steps = round(duration_s / cfg.policy_dt)
@@ -319,6 +321,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--duration", type=float, default=20.0, help="episode length, s")
     p.add_argument("--threads", type=int, default=2, help="MuJoCo rollout threads")
     p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--replan", action="store_true",
+                   help="the planner re-plans every policy tick, as the graph's planner node (default: at step start)")
     return p.parse_args(argv)
 
 
@@ -342,14 +346,15 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     th = Thresholds()
     by_name = {s.name: s for s in SCENARIOS}
-    settings = {**asdict(evaluation_env_config(args.episodes, args.duration, args.seed, args.threads)),
+    settings = {**asdict(evaluation_env_config(args.episodes, args.duration, args.seed, args.threads, args.replan)),
                 "duration_s": args.duration, "policy_training_commit": policy.contract.training_commit}
     summary = Summary(str(args.policy), settings, asdict(th))
     traces = {}
     for name in args.scenarios:
         start = time.time()
         seed = args.seed + SCENARIO_NAMES.index(name)  # per scenario, independent of the selection
-        trace = run_scenario(policy, by_name[name], args.episodes, args.duration, seed, robot, args.threads)
+        trace = run_scenario(policy, by_name[name], args.episodes, args.duration, seed, robot, args.threads,
+                             args.replan)
         traces[name] = trace
         summary.scenarios[name] = scenario_metrics(trace, th)
         print(f"evaluate: {name}: {time.time() - start:.1f} s", file=sys.stderr)

@@ -84,6 +84,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                    help="share of sampled commands set to zero (standing / stepping in place)")
     p.add_argument("--planner-com", choices=PLANNER_COMS, default=EnvConfig.planner_com,
                    help="the CoM the planner reads: base + offset (as the graph) or the true whole-body CoM")
+    p.add_argument("--replan", action="store_true",
+                   help="the planner re-plans every policy tick, as the graph's planner node (paper: step start)")
     p.add_argument("--mirror-loss", type=float, default=0.0,
                    help="coefficient of a left-right mirror loss on the actor (0: off; not in the paper)")
     p.add_argument("--action-std", type=float, default=None,
@@ -101,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
                       nthread=args.threads, max_command=args.max_command, command_sampling=args.command_sampling,
                       max_command_turn=args.max_command_turn, velocity_sigma=args.velocity_sigma,
                       step_sigma=args.step_sigma, planner_com=args.planner_com,
-                      zero_command_fraction=args.zero_command_fraction)
+                      zero_command_fraction=args.zero_command_fraction, planner_replan=args.replan)
     env = StepTrackingEnv(env_cfg)
     cfg = ppo_runner_config(args.run_dir.name, args.save_interval, args.epochs, args.mini_batches, args.init_std,
                             args.mirror_loss)
