@@ -16,11 +16,14 @@
     # does not exist, so the default is udp_loopback (motor_bridge.transport): channel
     # "LOCAL_PORT:REMOTE_PORT" on 127.0.0.1 only; the emulator uses the mirrored ports.
     # About 3 motors fit one 1 Mbit/s bus at 1 kHz, hence four buses for ten motors.
+    # Ports 7300-7307: below DDS's (7400 + 250 x domain) and outside Linux's ephemeral range
+    # (32768-60999), where any process's outgoing socket can hold a port (session 6: the
+    # emulator once failed to bind 47107 while the other nodes started).
     buses:
-      can0: {interface: udp_loopback, channel: "47100:47101"}
-      can1: {interface: udp_loopback, channel: "47102:47103"}
-      can2: {interface: udp_loopback, channel: "47104:47105"}
-      can3: {interface: udp_loopback, channel: "47106:47107"}
+      can0: {interface: udp_loopback, channel: "7300:7301"}
+      can1: {interface: udp_loopback, channel: "7302:7303"}
+      can2: {interface: udp_loopback, channel: "7304:7305"}
+      can3: {interface: udp_loopback, channel: "7306:7307"}
 
     # Motor map, one entry per joint of config/robot.yaml (same names). Motor-side angle
     # m = J q (ankle motor = knee + ankle); the protocol position is
