@@ -78,7 +78,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                    help="box: U[-m, m]^2 (paper); heading: direction near the robot's yaw (curriculum)")
     p.add_argument("--max-command-turn", type=float, default=3.141592653589793,
                    help="rad: with heading sampling, how far the command direction may be from the yaw")
-    p.add_argument("--velocity-sigma", type=float, default=0.25, help="sigma of r_vt (paper: 0.25)")
+    p.add_argument("--velocity-sigma", type=float, default=EnvConfig.velocity_sigma, help="sigma of r_vt (paper: 0.25)")
     p.add_argument("--step-sigma", type=float, default=EnvConfig.step_sigma, help="sigma of r_cs (paper: 0.25)")
     p.add_argument("--zero-command-fraction", type=float, default=EnvConfig.zero_command_fraction,
                    help="share of sampled commands set to zero (standing / stepping in place)")
