@@ -10,10 +10,11 @@
     # joint_states older than this (stamp behind the IMU sample's stamp) are not used; the
     # estimator does not publish rather than fuse kinematics of a stale pose. 50 ms as above.
     joint_timeout: 0.05
-    # An IMU sample that arrives before the joint sample of its stamp waits this long (node
-    # clock) for it, then takes the newest joint sample before it: pairing by stamp, not by
-    # which topic the executor served first, keeps the leg kinematics of the IMU's instant
-    # (not the previous sample's, 10 ms old at 100 Hz) and makes replays reproduce the run.
+    # An IMU sample that arrives before the joint sample of its stamp waits this long (wall
+    # clock: time in transit) for it, then takes the newest joint sample before it: pairing
+    # by stamp, not by which topic the executor served first, keeps the leg kinematics of
+    # the IMU's instant (not the previous sample's, 10 ms old at 100 Hz) and makes replays
+    # reproduce the run.
     # A simulator publishes both together, a hardware bridge within a bus cycle (~1 ms).
     joint_wait: 0.005
     # A gait_phase message older than this is ignored and both feet are trusted (the

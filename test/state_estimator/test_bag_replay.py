@@ -27,24 +27,22 @@ from humanoid_common.testing import next_domain_id
 POLICIES = Path(__file__).resolve().parents[2] / "src/rl_locomotion_policy/policies"
 POLICY = next((p for p in (POLICIES / "walk/policy.pt", POLICIES / "in_training/policy.pt") if p.is_file()), None)
 REPLAYED = ("imu/data", "joint_states", "gait_phase")
-# The live filter started with the simulator; the bag starts when the recorder has discovered
-# the graph (tens of seconds on this loaded machine), so the replayed filter starts from its
-# initial covariance at the bag's first IMU sample and converges after it. That start is
-# sometimes while the robot is still held, sometimes as it is released and moving: then the
-# replay is 0.3-0.4 m/s off 0.1 s in, 0.045 m/s at 0.5 s, 0.006 m/s at 0.9 s (walk_v11
-# 4450; two runs of eight compared from 0.5 s failed, 0.045 and 0.85 m/s, the first of them
-# traced to this). Offline, two filters started 0.3 s apart on the same bag differ by
-# 2e-3 m/s 0.5 s after the later start and 1e-4 after 1 s. Otherwise the replay is the
-# run: each IMU sample is filtered with the joint sample and the gait phase of its stamp,
-# whichever order they arrive in (inputs.ImuJointPairing; the recorder logged 80 % of the
-# IMU samples before their joint sample). Measured after SETTLE_S, walk_v11 4450, three
-# runs: 0.03-0.05 mm and 0.15-0.23 mm/s worst (after 0.5 s, in the runs whose bag started
-# with the robot held: 0.2-3 mm and 2.6-4.8 mm/s). Before the
-# pairing (the newest joint sample that had arrived, the latest gait phase) they were
-# 1.3-3.2 cm and 0.036-0.061 m/s, growing with the distance walked. Compared after SETTLE_S,
-# velocities as they are, positions as displacements from the first compared sample (x, y
-# are unobservable, so an early difference would stay).
-SETTLE_S = 1.0  # s of bag time after the first recorded odometry sample
+# The live filter started with the simulator, the bag when the recorder had discovered the
+# graph, and the replayed filter starts from its initial covariance at the first IMU sample
+# it takes: the bag's first, or a few later when the replay's first messages arrive before
+# every subscription has matched (seen: the first 0.23 s). It converges in about a second,
+# whether the robot is held or released then: an exact offline replay of a bag (callbacks in
+# stamp order) started 0.21 s after the live filter was 0.2 m/s off at the start, 4e-4 m/s
+# 0.8 s later, 3e-9 m/s at 3 s. So the comparison starts SETTLE_S after the replayed
+# filter's first sample. After that the replay is the run: each IMU sample is filtered with
+# the joint sample and the gait phase of its stamp, whichever order they arrive in
+# (inputs.ImuJointPairing, the node's subscription order). Before the pairing waited on the
+# wall clock, a replayed /clock served between an IMU sample and its joint sample released
+# the IMU sample with the previous joint sample (0.013 m/s in one run of six, traced offline;
+# two CI runs failed at 0.044 m/s and 10 mm, their bags not kept).
+# Velocities are compared as they are, positions as displacements from the first compared
+# sample (x, y are unobservable, so an early difference would stay).
+SETTLE_S = 1.0  # s of bag time after the replayed filter's first sample
 REPLAY_IMU_TIMEOUT = 0.5  # s, see below
 POSITION_TOLERANCE = 0.004  # m
 VELOCITY_TOLERANCE = 0.02  # m/s
@@ -99,7 +97,8 @@ def test_replayed_sensor_bag_reproduces_the_recorded_odometry(tmp_path: Path, st
     assert estimator.alive(), estimator.log()
 
     again = _odom_rows(replayed)
-    start = min(recorded) + SETTLE_S
+    assert again, f"the replayed estimator published no odom: {estimator.log()[-2000:]}"
+    start = max(min(recorded), min(again)) + SETTLE_S
     expected = [t for t in recorded if t >= start]
     common = sorted(set(expected) & set(again))
     assert len(common) >= 0.95 * len(expected), (len(common), len(expected), estimator.log()[-2000:])

@@ -1,4 +1,5 @@
-"""End to end: the node as its own process, fed imu/data + joint_states + gait_phase."""
+"""The node as its own process, fed imu/data + joint_states + gait_phase; and in this process,
+its callbacks called in a chosen order (the pairing of IMU and joint samples)."""
 
 from __future__ import annotations
 
@@ -7,8 +8,13 @@ import time
 
 import numpy as np
 import pytest
+import rclpy
+from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.context import Context
 from rclpy.duration import Duration
+from rclpy.parameter import Parameter
+from rclpy.time import Time
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -16,6 +22,7 @@ from humanoid_common import contract
 from humanoid_common.paths import config_file
 from humanoid_common.robot import load_robot_config
 from humanoid_common.ros_io import make_publisher, make_subscription, stamp_to_sec
+from state_estimator.estimator_node import StateEstimatorNode
 
 ROBOT = load_robot_config()
 
@@ -136,3 +143,80 @@ def test_node_estimates_from_sensors_stops_without_imu_and_resumes(start_node, p
     assert node.alive(), node.log()
 
 
+
+
+class InProcessEstimator:
+    """The node in this process, its callbacks called directly and its sim clock set by hand:
+    message order and clock jumps exactly as chosen, no transport in between."""
+
+    def __init__(self, domain_id: int, **parameters: float) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        overrides = [Parameter("use_sim_time", value=True), *(Parameter(k, value=v) for k, v in parameters.items())]
+        self.node = StateEstimatorNode(context=self.context, parameter_overrides=overrides)
+        self.odom: dict[float, np.ndarray] = {}
+        self.node._odom_pub.publish = self._record  # type: ignore[method-assign]
+
+    def _record(self, msg) -> None:  # type: ignore[no-untyped-def]
+        p, v = msg.pose.pose.position, msg.twist.twist.linear
+        self.odom[round(stamp_to_sec(msg.header.stamp), 6)] = np.array([p.x, p.y, p.z, v.x, v.y, v.z])
+
+    def set_clock(self, t: float) -> None:
+        self.node.get_clock().set_ros_time_override(Time(nanoseconds=round(t * 1e9)))
+
+    def joints(self, t: float, q: np.ndarray) -> None:
+        msg = JointState(name=list(ROBOT.joint_names), position=q.tolist(), velocity=[0.0] * len(q))
+        msg.header.stamp = stamp_msg(t)
+        self.node._on_joints(msg)
+
+    def imu(self, t: float) -> None:
+        self.node._on_imu(Feeder._imu(stamp_msg(t)))
+
+    def timers(self) -> None:
+        """What the node's timers would do now (the watchdog and the late-IMU release)."""
+        self.node._watchdog()
+        self.node._release_late_imu()
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+def stamp_msg(t: float) -> TimeMsg:
+    return TimeMsg(sec=int(t), nanosec=round((t - int(t)) * 1e9))
+
+
+def test_a_clock_jump_does_not_release_an_imu_sample_before_its_joint_sample(domain_id: int) -> None:
+    """A replayed bag's /clock can be served between an IMU sample and its joint sample. The
+    wait for the joint sample is wall time, so the jump must not pair the IMU sample with the
+    previous joint sample (it did on the node clock: a CI replay was 0.04 m/s off)."""
+    q0, q1 = ROBOT.q_ref.copy(), ROBOT.q_ref + 0.05  # two joint samples that give other feet
+    # joint_wait 0.5 s of wall time cannot pass inside this test; imu_timeout 2 s keeps the
+    # 1 s clock jump from counting as a lost IMU; max_stamp_age 5 s keeps the samples fresh
+    params = {"joint_wait": 0.5, "imu_timeout": 2.0, "max_stamp_age": 5.0}
+    runs = {}
+    for case in ("in order", "clock jump", "wrong pairing"):
+        est = InProcessEstimator(domain_id, **params)
+        try:
+            est.set_clock(10.0)
+            est.joints(9.99, q0)
+            est.imu(9.99)
+            if case == "in order":
+                est.joints(10.0, q1)
+                est.imu(10.0)
+            else:
+                est.imu(10.0)  # held: its joint sample has not come
+                est.set_clock(11.0)
+                est.timers()
+                if case == "wrong pairing":
+                    est.node._pairing.wait = 0.0  # what the node-clock wait did: release now
+                    est.timers()
+                est.joints(10.0, q1)
+            runs[case] = dict(est.odom)
+        finally:
+            est.close()
+    assert sorted(runs["in order"]) == [9.99, 10.0]
+    assert sorted(runs["clock jump"]) == [9.99, 10.0]
+    np.testing.assert_allclose(runs["clock jump"][10.0], runs["in order"][10.0], rtol=0, atol=1e-12)
+    # the check can fail: IMU 10.0 filtered with the previous joint sample gives another estimate
+    assert np.abs(runs["wrong pairing"][10.0] - runs["in order"][10.0]).max() > 1e-3

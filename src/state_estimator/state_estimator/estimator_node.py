@@ -1,9 +1,9 @@
 """The state_estimator node (`ros2 run state_estimator state_estimator`): a thin shell.
 
 Subscribes imu/data (one filter update per sample), joint_states (mapped by name; each IMU
-sample is paired with the joint sample of its stamp, waiting up to joint_wait for it, see
-inputs.ImuJointPairing) and gait_phase (the newest stamped before the IMU sample); publishes
-odom, feet and diagnostics; serves estimator/reset.
+sample is paired with the joint sample of its stamp, waiting up to joint_wait of wall time
+for it, see inputs.ImuJointPairing) and gait_phase (the newest stamped before the IMU
+sample); publishes odom, feet and diagnostics; serves estimator/reset.
 All estimation lives in the pure core (estimator.py, kalman.py, kinematics.py, trust.py).
 
 Frames and conventions (humanoid_common.contract):
@@ -34,6 +34,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Pose, PoseArray
 from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
@@ -145,8 +146,9 @@ class StateEstimatorNode(Node):
     imu_timeout: nothing published), stale_joints (joint_states too old: nothing published).
     """
 
-    def __init__(self) -> None:
-        super().__init__("state_estimator")
+    def __init__(self, **node_options: Any) -> None:
+        """node_options: rclpy Node keywords (context, parameter_overrides), for in-process tests."""
+        super().__init__("state_estimator", **node_options)
         self._p = self._declare_parameters()
         robot = load_robot_config()
         self._names = robot.joint_names
@@ -170,11 +172,19 @@ class StateEstimatorNode(Node):
         self._feet_pub = make_publisher(self, "feet")
         self._summary_pub = make_publisher(self, "diagnostics")
         self._diag = Diagnostics(self, "estimator")
-        make_subscription(self, "imu/data", self._on_imu, depth=SENSOR_QUEUE)
-        make_subscription(self, "joint_states", self._on_joints, depth=SENSOR_QUEUE)
+        # Created context first: rclpy's executor serves the ready subscriptions of one wait
+        # in creation order, so a gait phase and a joint sample that arrived with an IMU
+        # sample are taken before it (a replayed bag delivers them in bursts).
         make_subscription(self, "gait_phase", self._on_gait_phase)
+        make_subscription(self, "joint_states", self._on_joints, depth=SENSOR_QUEUE)
+        make_subscription(self, "imu/data", self._on_imu, depth=SENSOR_QUEUE)
         self.create_service(Trigger, "estimator/reset", self._on_reset)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog)
+        # The wait for a joint sample in transit is a wall-time matter. On the node clock a
+        # replayed bag's /clock, served before a joint sample that had arrived, released
+        # its IMU sample with the previous joint sample (a test's replay was 0.013 m/s off).
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(self._p["joint_wait"], self._release_late_imu, clock=self._steady)
         self.create_timer(1.0 / contract.DIAGNOSTICS_RATE, self._publish_summary)
         self.get_logger().info(
             f"state estimator ready: imu/data + joint_states + gait_phase -> odom, feet "
@@ -205,6 +215,9 @@ class StateEstimatorNode(Node):
     # --- helpers ---------------------------------------------------------------------------
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
+
+    def _steady_now(self) -> float:
+        return self._steady.now().nanoseconds * 1e-9
 
     def _reject(self, source: str, reason: str, detail: str = "") -> None:
         count = self.rejects.add(source, reason)
@@ -273,7 +286,7 @@ class StateEstimatorNode(Node):
             self._reject("imu", problem)
             return
         self._last_imu_stamp, self._last_imu_rx = stamp, now
-        for sample in self._pairing.add_imu(stamp, msg, now):
+        for sample in self._pairing.add_imu(stamp, msg, self._steady_now()):
             self._filter(sample, now)
 
     def _filter(self, sample: PairedImu[Any, tuple[np.ndarray, np.ndarray]], now: float) -> None:
@@ -314,9 +327,12 @@ class StateEstimatorNode(Node):
         self._feet_pub.publish(feet_poses(est, msg.header.stamp))
         self._last = est
 
-    def _watchdog(self) -> None:
-        for sample in self._pairing.release_due(self._now()):
+    def _release_late_imu(self) -> None:
+        """The held IMU sample whose joint sample has not come within joint_wait (wall)."""
+        for sample in self._pairing.release_due(self._steady_now()):
             self._filter(sample, self._now())
+
+    def _watchdog(self) -> None:
         if self._last_imu_rx is None or self.state in ("imu_timeout", "waiting"):
             return
         silent = self._now() - self._last_imu_rx
