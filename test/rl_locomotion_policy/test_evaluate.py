@@ -92,6 +92,13 @@ def test_touchdown_error_against_the_target_of_the_swing_step() -> None:
     np.testing.assert_allclose(actual, [[0.33, 0.34]])
     np.testing.assert_allclose(desired, [[0.30, 0.30]])
     assert len(m.touchdown_errors(contact, feet, dt, targets, pdt, TS, t_min=0.5)[0]) == 0
+    # re-planned every tick: the target moved during the swing; the last plan of step 0
+    # (tick 34, 0.34 s) is the one the foot was sent to, not the one in the middle of it
+    targets[:34, m.LEFT] = [0.10, 0.10]
+    targets[34, m.LEFT] = [0.33, 0.30]
+    err, _, desired = m.touchdown_errors(contact, feet, dt, targets, pdt, TS)
+    np.testing.assert_allclose(err, [0.04], atol=1e-12)
+    np.testing.assert_allclose(desired, [[0.33, 0.30]])
 
 
 def test_windowed_velocity_errors() -> None:

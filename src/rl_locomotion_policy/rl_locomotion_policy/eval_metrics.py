@@ -95,16 +95,19 @@ def touchdown_errors(
     targets_xy: (S, 2, 2) m, the planner's desired steps [right, left], sample j describing
     the plan in force at time j target_dt (policy rate). A touchdown of foot f at t with
     t_min <= t < t_max is matched to the swing step n of f that is scheduled to end nearest
-    to t (swing_step_of_touchdown), and compared with the target of f planned for step n
-    (read in the middle of step n). Returns (errors (k,), touchdown xy (k, 2),
-    desired xy (k, 2)).
+    to t (swing_step_of_touchdown), and compared with the target of f in the last plan of
+    step n: the one the foot keeps as its stance target after the step (r_cs's), the same
+    as any other of step n's plans when the planner plans at step starts, the newest when it
+    re-plans every tick (the graph's planner node; until session 7 this read the middle of
+    the step, which charged a re-planned swing for where the target had moved since).
+    Returns (errors (k,), touchdown xy (k, 2), desired xy (k, 2)).
     """
     errors, actual, desired = [], [], []
     for foot in (RIGHT, LEFT):
         ev = contact_events(contact[:, foot], dt)
         for t in ev.touchdown[(ev.touchdown >= t_min) & (ev.touchdown < t_max)]:
             n = swing_step_of_touchdown(float(t), foot, step_duration)
-            j = round((n + 0.5) * step_duration / target_dt)
+            j = round((n + 1) * step_duration / target_dt) - 1  # the last policy tick of step n
             if n < 0 or j >= len(targets_xy):
                 continue
             i = round(t / dt)
