@@ -267,8 +267,9 @@ DEFINITIONS = {
     "survival": "share of episodes without a termination over the whole episode",
     "velocity_mae": "mean over 1 s non-overlapping windows from 2 s (settling) to the fall/end of "
                     "|mean base planar velocity - mean command| (planar norm, world frame), m/s",
-    "touchdown_error_median": "median horizontal distance, sole at touchdown vs the planner's desired step of "
-                              "the swing step scheduled to end nearest to it, touchdowns after 2 s, m",
+    "touchdown_error_median": "median horizontal distance, sole at touchdown vs the planner's desired step in "
+                              "the last plan of the swing step scheduled to end nearest to it, touchdowns "
+                              "after 2 s, m",
     "timing_error_median": "median |event time - nearest scheduled event of the same foot and kind| over "
                            "touchdowns and lift-offs after 2 s, 1 kHz contact traces (touch > 1 N), s",
     "capture_offset_median_m": "median over steps after 2 s of the capture point (eq. 2, of the CoM the "
