@@ -21,6 +21,7 @@ from rl_locomotion_policy.evaluate import (
     SCENARIOS,
     Thresholds,
     evaluation_env_config,
+    graph_planner_replans,
     main,
     run_scenario,
     scenario_metrics,
@@ -211,11 +212,24 @@ def test_evaluate_command_writes_summary_and_figures(smoke_policy: Path, tmp_pat
     s = summary["scenarios"]["forward_0.5"]
     assert s["episodes"] == 2 and 0.0 <= s["survival"] <= 1.0 and isinstance(s["pass"], bool)
     assert summary["settings"]["physics_dt"] == 0.001
+    assert summary["settings"]["planner_replan"] is True  # as config/lip_footstep_planner.yaml has it
     assert summary["settings"]["randomization"]["push_mode"] == "add"
     assert "heading_follow_share" in summary["scenarios"]["turn_90"]
     assert summary["pass"] is False  # an untrained policy cannot pass
     for name in ("velocity_tracking.png", "contact_schedule.png", "footsteps.png", "heading.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+
+
+def test_the_evaluation_plans_as_the_graph_planner_is_configured(tmp_path: Path) -> None:
+    assert graph_planner_replans() is True  # the committed config: replan_mode every_tick
+    params = tmp_path / "planner.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    replan_mode: step_start\n")
+    assert graph_planner_replans(params) is False
+    params.write_text("/**:\n  ros__parameters:\n    step_duration: 0.35\n")
+    assert graph_planner_replans(params) is True  # the node's default
+    params.write_text("/**:\n  ros__parameters:\n    replan_mode: sometimes\n")
+    with pytest.raises(ValueError, match="replan_mode 'sometimes'"):
+        graph_planner_replans(params)
 
 
 def test_missing_policy_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -1,12 +1,14 @@
 """Evaluate an exported step-tracking policy in MuJoCo at 1 kHz (issue 6, item 6); no ROS.
 
     evaluate [--policy PATH] [--out DIR] [--episodes N] [--scenarios NAME ...] [--seed S]
-             [--duration S] [--threads N]
+             [--duration S] [--threads N] [--replan | --step-start]
 
 Runs every scenario (a fixed world-frame velocity command, or a command whose direction
 changes) as N parallel episodes of StepTrackingEnv (physics 1 ms, no friction/mass
 randomisation, no observation noise, a 0.3 m/s velocity change in a random horizontal
-direction every 5 s, base facing +x at the start), writes summary.json and the figures
+direction every 5 s, base facing +x at the start; the planner re-plans as the graph's
+planner node is configured to, config/lip_footstep_planner.yaml replan_mode, unless
+--replan or --step-start says otherwise), writes summary.json and the figures
 (velocity tracking, contact schedule, footsteps) to DIR and prints a pass/fail table.
 Metric definitions and thresholds: docs/evaluation.md.
 
@@ -30,7 +32,9 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import yaml
 
+from humanoid_common.paths import config_file
 from humanoid_common.robot import RobotConfig, load_robot_config
 from lip_footstep_planner.planner import PlannerConfig, clamp_command
 from rl_locomotion_policy import eval_metrics as m
@@ -312,6 +316,17 @@ def format_table(scenarios: dict) -> str:
     return "\n".join(lines)
 
 
+def graph_planner_replans(path: Path | None = None) -> bool:
+    """Whether the graph's planner node re-plans every tick: replan_mode of its parameter file
+    (default config/lip_footstep_planner.yaml; the node's default is every_tick)."""
+    path = path or config_file("lip_footstep_planner.yaml")
+    params = (yaml.safe_load(path.read_text()) or {}).get("/**", {}).get("ros__parameters", {})
+    mode = params.get("replan_mode", "every_tick")
+    if mode not in ("every_tick", "step_start"):
+        raise ValueError(f"{path}: replan_mode {mode!r} is neither every_tick nor step_start")
+    return bool(mode == "every_tick")
+
+
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--policy", type=Path, default=COMMITTED_POLICY, help="exported TorchScript policy.pt")
@@ -322,8 +337,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--duration", type=float, default=20.0, help="episode length, s")
     p.add_argument("--threads", type=int, default=2, help="MuJoCo rollout threads")
     p.add_argument("--no-plots", action="store_true")
-    p.add_argument("--replan", action="store_true",
-                   help="the planner re-plans every policy tick, as the graph's planner node (default: at step start)")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--replan", dest="replan", action="store_const", const=True, default=None,
+                      help="the planner re-plans every policy tick (default: as config/lip_footstep_planner.yaml "
+                           "configures the graph's planner node, every_tick there)")
+    mode.add_argument("--step-start", dest="replan", action="store_const", const=False,
+                      help="the planner plans at each step's start only (the paper's training)")
     return p.parse_args(argv)
 
 
@@ -342,12 +361,18 @@ def main(argv: list[str] | None = None) -> int:
     if args.episodes < 1 or args.duration <= 0:
         print("evaluate: --episodes must be >= 1 and --duration > 0", file=sys.stderr)
         return 1
+    try:
+        replan = graph_planner_replans() if args.replan is None else args.replan
+    except (OSError, ValueError, AttributeError, yaml.YAMLError) as err:
+        print(f"evaluate: cannot read the planner's replan_mode ({err}); pass --replan or --step-start",
+              file=sys.stderr)
+        return 1
     torch.set_num_threads(1)
     out = args.out or Path("docs/evaluation") / args.policy.resolve().parent.name
     out.mkdir(parents=True, exist_ok=True)
     th = Thresholds()
     by_name = {s.name: s for s in SCENARIOS}
-    settings = {**asdict(evaluation_env_config(args.episodes, args.duration, args.seed, args.threads, args.replan)),
+    settings = {**asdict(evaluation_env_config(args.episodes, args.duration, args.seed, args.threads, replan)),
                 "duration_s": args.duration, "policy_training_commit": policy.contract.training_commit}
     summary = Summary(str(args.policy), settings, asdict(th))
     traces = {}
@@ -355,7 +380,7 @@ def main(argv: list[str] | None = None) -> int:
         start = time.time()
         seed = args.seed + SCENARIO_NAMES.index(name)  # per scenario, independent of the selection
         trace = run_scenario(policy, by_name[name], args.episodes, args.duration, seed, robot, args.threads,
-                             args.replan)
+                             replan)
         traces[name] = trace
         summary.scenarios[name] = scenario_metrics(trace, th)
         print(f"evaluate: {name}: {time.time() - start:.1f} s", file=sys.stderr)
