@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -99,3 +101,30 @@ def test_rolling_contact_point_blends_toe_and_heel_towards_the_lower(kin: LegKin
     np.testing.assert_allclose(out.heading, kin.feet(q, qd, rot, gyro).heading, atol=1e-12)  # same foot axes
     with pytest.raises(ValueError, match="contact_point"):
         LegKinematics(ROBOT.model_path, ROBOT.joint_names, contact_point="heel")
+
+
+def test_contact_point_plus_its_sole_offset_is_the_sole_site(kin: LegKinematics) -> None:
+    """/feet carries the mid-sole site (as ground_truth/feet and training): the rolling
+    contact point (toe, heel or between) moved by sole_minus_contact must land on it."""
+    rolling = LegKinematics(ROBOT.model_path, ROBOT.joint_names, contact_point="rolling", blend_width=0.003)
+    rng = np.random.default_rng(8)
+    rot = quat_to_matrix(np.array([0.95, 0.02, 0.2, 0.1]))  # pitched: one foot on its toe or heel
+    for _ in range(5):
+        q, qd = ROBOT.q_ref + rng.uniform(-0.3, 0.3, 10), rng.uniform(-1, 1, 10)
+        out = rolling.feet(q, qd, rot, np.zeros(3))
+        sole = kin.feet(q, qd, rot, np.zeros(3)).position  # the sole site itself
+        assert np.abs(out.position - sole).max() > 0.01  # the contact point is elsewhere
+        np.testing.assert_allclose(out.position + out.sole_minus_contact, sole, atol=1e-12)
+    np.testing.assert_array_equal(kin.feet(q, qd, rot, np.zeros(3)).sole_minus_contact, np.zeros((2, 3)))
+
+
+def test_a_model_whose_sole_is_not_mid_foot_is_refused(tmp_path: Path) -> None:
+    original = ROBOT.model_path.read_text()
+    xml = original.replace('name="left_sole" pos="0.03 0 -0.04"', 'name="left_sole" pos="0.05 0 -0.04"')
+    assert xml != original
+    (tmp_path / "robot.xml").write_text(xml)
+    for asset in ROBOT.model_path.parent.iterdir():  # meshes etc. beside the MJCF, if any
+        if asset.is_dir():
+            (tmp_path / asset.name).symlink_to(asset)
+    with pytest.raises(ValueError, match="'left_sole' must be the midpoint"):
+        LegKinematics(tmp_path / "robot.xml", ROBOT.joint_names)

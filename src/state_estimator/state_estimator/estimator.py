@@ -37,7 +37,8 @@ class Estimate:
     orientation: np.ndarray  # (4,) w, x, y, z: world_from_base, passed through from the IMU
     angular_velocity_world: np.ndarray  # (3,) rad/s, R w_body
     angular_velocity_body: np.ndarray  # (3,) rad/s, the gyro
-    feet_position: np.ndarray  # (2, 3) m, sole positions in the world (filter states)
+    feet_position: np.ndarray  # (2, 3) m, the feet's contact points in the world (filter states)
+    soles_position: np.ndarray  # (2, 3) m, the mid-sole sites in the world: contact point + kinematic offset
     feet_cov: np.ndarray  # (2, 3, 3) m^2
     feet_heading: np.ndarray  # (2,) rad, sole yaw in the world (from kinematics + IMU)
     base_height: float  # m, base z above the stance foot (trust-weighted; the lower foot if none)
@@ -144,6 +145,7 @@ class BaseStateEstimator:
             angular_velocity_world=rotation @ gyro,  # w_world = R w_body
             angular_velocity_body=gyro.copy(),
             feet_position=x[P_FOOT[0].start :].reshape(2, 3).copy(),
+            soles_position=x[P_FOOT[0].start :].reshape(2, 3) + feet.sole_minus_contact,
             feet_cov=np.array([p_mat[f, f] for f in P_FOOT]),
             feet_heading=feet.heading,
             base_height=base_height_above_stance(float(x[2]), feet_z, trust),

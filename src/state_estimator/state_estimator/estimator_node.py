@@ -13,8 +13,10 @@ Frames and conventions (humanoid_common.contract):
   and the policy use the world-frame velocity, and the body-frame angular velocity is the
   gyro in imu/data. Covariances: position/velocity from the filter, orientation/rate from
   the IMU message (or the orientation_variance / angular_velocity_variance parameters).
-- feet: geometry_msgs/PoseArray in odom, [right, left] sole poses: position = the filter's
-  foot states, orientation = the sole's heading only (yaw quaternion).
+- feet: geometry_msgs/PoseArray in odom, [right, left] sole poses: position = the mid-sole
+  site (as ground_truth/feet and the policy's training), i.e. the filter's foot state (the
+  contact point, toe or heel when the foot rolls) moved by the leg kinematics' offset from
+  contact point to sole; orientation = the sole's heading only (yaw quaternion).
 - Base height above the stance foot = odom z - the trusted foot's z (in diagnostics too).
 - Without gait_phase (or its stamp more than gait_phase_timeout before the IMU sample's) both
   feet are trusted: the robot is assumed standing. A walking robot must run the planner. The
@@ -135,7 +137,7 @@ def feet_poses(est: Estimate, stamp: Any) -> PoseArray:
     msg = PoseArray()
     msg.header.stamp = stamp
     msg.header.frame_id = contract.FRAME_ODOM
-    msg.poses = [yaw_pose(est.feet_position[k], float(est.feet_heading[k])) for k in range(2)]
+    msg.poses = [yaw_pose(est.soles_position[k], float(est.feet_heading[k])) for k in range(2)]
     return msg
 
 

@@ -48,6 +48,15 @@ class FeetKinematics:
     toe_weight: np.ndarray | None = None
     toe_minus_heel: np.ndarray | None = None
 
+    @property
+    def sole_minus_contact(self) -> np.ndarray:
+        """(2, 3) m, world axes: the mid-sole site minus the contact point. The sole site is
+        the toe-heel midpoint (checked at construction), so (1/2 - w_toe) (p_toe - p_heel);
+        zero for the "sole" contact point."""
+        if self.toe_weight is None or self.toe_minus_heel is None:
+            return np.zeros((2, 3))
+        return (0.5 - self.toe_weight)[:, None] * self.toe_minus_heel
+
 
 def yaw_of(rotation: np.ndarray) -> float:
     """Heading (rad) of a frame's x axis projected on the ground plane: atan2(R_yx, R_xx)."""
@@ -92,6 +101,12 @@ class LegKinematics:
         self._dof_adr = np.array([model.jnt_dofadr[i] for i in ids], dtype=int)
         self._sole_ids = [model.site(name).id for name in SOLE_SITES]
         self._toe_heel_ids = [model.site(name).id for name in TOE_HEEL_SITES]
+        for k, sole in enumerate(self._sole_ids):  # FeetKinematics.sole_minus_contact relies on it
+            toe, heel = self._toe_heel_ids[2 * k : 2 * k + 2]
+            same_body = model.site_bodyid[toe] == model.site_bodyid[heel] == model.site_bodyid[sole]
+            midpoint = 0.5 * (model.site_pos[toe] + model.site_pos[heel])
+            if not (same_body and np.allclose(model.site_pos[sole], midpoint)):
+                raise ValueError(f"{model_path}: site {SOLE_SITES[k]!r} must be the midpoint of its toe and heel sites")
         imu = model.site(IMU_SITE)
         if not (np.allclose(imu.pos, 0.0) and np.allclose(imu.quat, [1, 0, 0, 0])):
             raise ValueError(f"{model_path}: site {IMU_SITE!r} must be at the base origin with the base axes")
