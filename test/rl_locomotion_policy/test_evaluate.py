@@ -249,8 +249,9 @@ def test_committed_policy_stands_and_walks() -> None:
     forward = next(s for s in SCENARIOS if s.name == "forward_0.5")
     stand = next(s for s in SCENARIOS if s.name == "forward_0.0")
     torch.set_num_threads(1)
-    walk = run_scenario(policy, forward, episodes=2, duration_s=3.0, seed=0, robot=ROBOT, threads=1)
+    replan = graph_planner_replans()  # the planner as the graph runs it, as evaluate's default
+    walk = run_scenario(policy, forward, episodes=2, duration_s=3.0, seed=0, robot=ROBOT, threads=1, replan=replan)
     assert np.all(~np.isfinite(walk.fall_s)), f"fell at {walk.fall_s} s"
     assert np.all(walk.base_xy[:, -1, 0] - walk.base_xy[:, 0, 0] > 0.5)
-    still = run_scenario(policy, stand, episodes=2, duration_s=3.0, seed=0, robot=ROBOT, threads=1)
+    still = run_scenario(policy, stand, episodes=2, duration_s=3.0, seed=0, robot=ROBOT, threads=1, replan=replan)
     assert scenario_metrics(still, Thresholds())["survival"] == 1.0
