@@ -9,7 +9,6 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.context import Context
 from rclpy.duration import Duration
@@ -22,6 +21,7 @@ from humanoid_common import contract
 from humanoid_common.paths import config_file
 from humanoid_common.robot import load_robot_config
 from humanoid_common.ros_io import make_publisher, make_subscription, stamp_to_sec
+from mujoco_sim_bridge.messages import sim_stamp
 from state_estimator.estimator_node import StateEstimatorNode
 
 ROBOT = load_robot_config()
@@ -143,8 +143,6 @@ def test_node_estimates_from_sensors_stops_without_imu_and_resumes(start_node, p
     assert node.alive(), node.log()
 
 
-
-
 class InProcessEstimator:
     """The node in this process, its callbacks called directly and its sim clock set by hand:
     message order and clock jumps exactly as chosen, no transport in between."""
@@ -166,11 +164,11 @@ class InProcessEstimator:
 
     def joints(self, t: float, q: np.ndarray) -> None:
         msg = JointState(name=list(ROBOT.joint_names), position=q.tolist(), velocity=[0.0] * len(q))
-        msg.header.stamp = stamp_msg(t)
+        msg.header.stamp = sim_stamp(t)
         self.node._on_joints(msg)
 
     def imu(self, t: float) -> None:
-        self.node._on_imu(Feeder._imu(stamp_msg(t)))
+        self.node._on_imu(Feeder._imu(sim_stamp(t)))
 
     def timers(self) -> None:
         """What the node's timers would do now (the watchdog and the late-IMU release)."""
@@ -182,14 +180,10 @@ class InProcessEstimator:
         rclpy.shutdown(context=self.context)
 
 
-def stamp_msg(t: float) -> TimeMsg:
-    return TimeMsg(sec=int(t), nanosec=round((t - int(t)) * 1e9))
-
-
 def test_a_clock_jump_does_not_release_an_imu_sample_before_its_joint_sample(domain_id: int) -> None:
     """A replayed bag's /clock can be served between an IMU sample and its joint sample. The
     wait for the joint sample is wall time, so the jump must not pair the IMU sample with the
-    previous joint sample (it did on the node clock: a CI replay was 0.04 m/s off)."""
+    previous joint sample (it did on the node clock: a test's replay was 0.013 m/s off)."""
     q0, q1 = ROBOT.q_ref.copy(), ROBOT.q_ref + 0.05  # two joint samples that give other feet
     # joint_wait 0.5 s of wall time cannot pass inside this test; imu_timeout 2 s keeps the
     # 1 s clock jump from counting as a lost IMU; max_stamp_age 5 s keeps the samples fresh

@@ -122,9 +122,6 @@ def test_a_model_whose_sole_is_not_mid_foot_is_refused(tmp_path: Path) -> None:
     original = ROBOT.model_path.read_text()
     xml = original.replace('name="left_sole" pos="0.03 0 -0.04"', 'name="left_sole" pos="0.05 0 -0.04"')
     assert xml != original
-    (tmp_path / "robot.xml").write_text(xml)
-    for asset in ROBOT.model_path.parent.iterdir():  # meshes etc. beside the MJCF, if any
-        if asset.is_dir():
-            (tmp_path / asset.name).symlink_to(asset)
+    (tmp_path / "robot.xml").write_text(xml)  # self-contained: no mesh or include files
     with pytest.raises(ValueError, match="'left_sole' must be the midpoint"):
         LegKinematics(tmp_path / "robot.xml", ROBOT.joint_names)
