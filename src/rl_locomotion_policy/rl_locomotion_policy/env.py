@@ -25,7 +25,7 @@ from humanoid_common.geometry import rigid_offset_com, rotate, rotate_inverse
 from humanoid_common.robot import RobotConfig, load_robot_config
 from lip_footstep_planner.gait import gait_state
 from lip_footstep_planner.planner import FootstepPlanner, PlannerConfig
-from rl_locomotion_policy.env_config import PLANNER_COMS, EnvConfig
+from rl_locomotion_policy.env_config import PLANNER_COMS, PUSH_MODES, EnvConfig
 from rl_locomotion_policy.observation import (
     OBSERVATION_SIZE,
     RobotState,
@@ -294,7 +294,7 @@ class StepTrackingEnv:
         elif dr.push_mode == "set":
             self.qvel[rows, 0:2] = self.rng.uniform(-dr.push_velocity, dr.push_velocity, (len(rows), 2))
         else:
-            raise ValueError(f"push_mode {dr.push_mode!r} not in ('set', 'add')")
+            raise ValueError(f"push_mode {dr.push_mode!r} not in {PUSH_MODES}")
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         cfg = self.config

@@ -8,6 +8,7 @@ from humanoid_common.geometry import FALL_MAX_TILT, FALL_MIN_BASE_HEIGHT
 from rl_locomotion_policy.rewards import RewardWeights
 
 PLANNER_COMS = ("rigid_offset", "whole_body")  # EnvConfig.planner_com choices
+PUSH_MODES = ("set", "add")  # DomainRandomization.push_mode choices
 
 
 @dataclass(frozen=True)

@@ -30,7 +30,7 @@ import torch
 
 from rl_locomotion_policy.contract import contract_for
 from rl_locomotion_policy.env import StepTrackingEnv
-from rl_locomotion_policy.env_config import PLANNER_COMS, EnvConfig
+from rl_locomotion_policy.env_config import PLANNER_COMS, PUSH_MODES, DomainRandomization, EnvConfig
 from rl_locomotion_policy.export import export_onnx, export_torchscript
 from rl_locomotion_policy.train_config import ppo_runner_config
 
@@ -88,9 +88,28 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                    help="the planner re-plans every policy tick, as the graph's planner node (paper: step start)")
     p.add_argument("--mirror-loss", type=float, default=0.0,
                    help="coefficient of a left-right mirror loss on the actor (0: off; not in the paper)")
+    p.add_argument("--push-mode", choices=PUSH_MODES, default=DomainRandomization.push_mode,
+                   help="set: base xy velocity set to U[-v, v]^2 every push (code release); add: a velocity "
+                        "change of v in a random direction (keeps a fast walk fast)")
+    p.add_argument("--push-velocity", type=float, default=DomainRandomization.push_velocity,
+                   help="v of --push-mode, m/s (code release: 0.5)")
     p.add_argument("--action-std", type=float, default=None,
                    help="set the action noise std after loading --resume (to explore again)")
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    if not args.push_velocity >= 0.0:
+        p.error(f"--push-velocity must be >= 0 m/s, got {args.push_velocity}")
+    return args
+
+
+def env_config_from(args: argparse.Namespace) -> EnvConfig:
+    """The training environment the command line asks for (defaults: EnvConfig's)."""
+    pushes = replace(DomainRandomization(), push_mode=args.push_mode, push_velocity=args.push_velocity)
+    return replace(EnvConfig(), num_envs=args.num_envs, seed=args.seed, physics_dt=args.physics_dt,
+                   nthread=args.threads, max_command=args.max_command, command_sampling=args.command_sampling,
+                   max_command_turn=args.max_command_turn, velocity_sigma=args.velocity_sigma,
+                   step_sigma=args.step_sigma, planner_com=args.planner_com,
+                   zero_command_fraction=args.zero_command_fraction, planner_replan=args.replan,
+                   randomization=pushes)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -99,11 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     seed_everything(args.seed)
     from rsl_rl.runners import OnPolicyRunner
 
-    env_cfg = replace(EnvConfig(), num_envs=args.num_envs, seed=args.seed, physics_dt=args.physics_dt,
-                      nthread=args.threads, max_command=args.max_command, command_sampling=args.command_sampling,
-                      max_command_turn=args.max_command_turn, velocity_sigma=args.velocity_sigma,
-                      step_sigma=args.step_sigma, planner_com=args.planner_com,
-                      zero_command_fraction=args.zero_command_fraction, planner_replan=args.replan)
+    env_cfg = env_config_from(args)
     env = StepTrackingEnv(env_cfg)
     cfg = ppo_runner_config(args.run_dir.name, args.save_interval, args.epochs, args.mini_batches, args.init_std,
                             args.mirror_loss)

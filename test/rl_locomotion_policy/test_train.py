@@ -1,0 +1,30 @@
+"""The training command line: the environment it builds (pushes) and the arguments it refuses."""
+
+from __future__ import annotations
+
+import pytest
+
+from rl_locomotion_policy.env_config import DomainRandomization
+from rl_locomotion_policy.train import env_config_from, parse_args
+
+
+def test_default_pushes_are_the_code_release_ones() -> None:
+    pushes = env_config_from(parse_args([])).randomization
+    assert pushes == DomainRandomization()
+    assert (pushes.push_mode, pushes.push_velocity, pushes.push_interval_s) == ("set", 0.5, 2.5)
+
+
+def test_added_pushes_change_only_the_push_and_keep_the_other_randomisation() -> None:
+    cfg = env_config_from(parse_args(["--push-mode", "add", "--push-velocity", "0.4", "--step-sigma", "0.1"]))
+    pushes = cfg.randomization
+    assert (pushes.push_mode, pushes.push_velocity) == ("add", 0.4)
+    assert pushes.friction == (0.5, 1.25) and pushes.torso_mass_delta == (-1.0, 1.0) and pushes.obs_noise
+    assert cfg.step_sigma == 0.1
+
+
+@pytest.mark.parametrize("argv", [["--push-mode", "shove"], ["--push-velocity", "-0.5"], ["--push-velocity", "nan"]])
+def test_bad_push_arguments_are_refused(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        parse_args(argv)
+    assert exit_info.value.code == 2
+    assert "push" in capsys.readouterr().err
