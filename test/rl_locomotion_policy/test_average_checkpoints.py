@@ -45,6 +45,12 @@ def test_checkpoint_keeps_the_last_iteration_and_records_the_inputs() -> None:
     assert averaged["actor_state_dict"]["mlp.0.weight"].item() == pytest.approx(3.0)
 
 
+def test_entries_are_matched_by_name_not_by_order() -> None:
+    first = _state([1.0], 1.0, 1)
+    reordered = dict(reversed(list(_state([3.0], 1.0, 2).items())))
+    assert average_state_dicts([first, reordered])["mlp.0.weight"].item() == pytest.approx(2.0)
+
+
 def test_mismatches_are_refused_with_the_entry_named() -> None:
     with pytest.raises(AverageError, match=r"mlp\.0\.weight.*different shapes"):
         average_state_dicts([_state([1.0], 1.0, 1), _state([1.0, 2.0], 1.0, 1)])

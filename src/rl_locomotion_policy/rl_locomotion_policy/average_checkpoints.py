@@ -38,7 +38,7 @@ def average_state_dicts(states: list[dict[str, torch.Tensor]]) -> dict[str, torc
         raise AverageError("no state dicts to average")
     keys = list(states[-1])
     for i, state in enumerate(states):
-        if list(state) != keys:
+        if set(state) != set(keys):  # by name: the order of a state dict's entries does not matter
             raise AverageError(f"input {i} has entries {sorted(set(state) ^ set(keys))} that input "
                                f"{len(states) - 1} does not share")
     averaged: dict[str, torch.Tensor] = {}
