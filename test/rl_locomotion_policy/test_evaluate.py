@@ -67,6 +67,21 @@ def test_contact_timing_errors_of_a_late_gait() -> None:
     np.testing.assert_allclose(m.schedule_errors(np.array([0.67]), 0.0, 0.7), [0.03], atol=1e-12)
 
 
+@pytest.mark.parametrize("delay", [0.02, 0.021])
+def test_a_gait_exactly_at_the_timing_bound_meets_it(delay: float) -> None:
+    """20 ms late on the 1 ms grid is 20 ms, not 20 ms plus float noise (which failed the
+    issue's <= 0.02 s bound); 21 ms stays above it."""
+    dt = 0.001
+    t = np.arange(int(20.0 / dt)) * dt
+    n = np.floor((t - delay) / TS + 1e-9).astype(int)
+    right = (n % 2 == 0) | (t < delay)
+    left = (n % 2 == 1) | (t < delay)
+    errors = m.contact_timing_errors(np.stack([right, left], -1), dt, TS, t_min=0.5)
+    assert len(errors) > 100
+    assert np.all(errors <= Thresholds().timing_error) == (delay <= 0.02)
+    np.testing.assert_allclose(errors, delay, atol=1e-9)
+
+
 def test_swing_step_of_touchdown_matches_the_nearest_scheduled_end() -> None:
     # left swings in even steps (ends at 0.35, 1.05, ...), right in odd ones (ends 0.70, 1.40, ...)
     assert m.swing_step_of_touchdown(0.36, m.LEFT, TS) == 0

@@ -71,7 +71,10 @@ def contact_timing_errors(
         for kind, times in (("touchdown", ev.touchdown), ("liftoff", ev.liftoff)):
             times = times[(times >= t_min) & (times < t_max)]
             out.append(schedule_errors(times, scheduled_phase_offset(foot, kind, step_duration), 2 * step_duration))
-    return np.concatenate(out) if out else np.zeros(0)
+    # the events lie on the dt grid, so anything below a nanosecond is the float noise of
+    # i dt mod 2 T_s: without the rounding a gait exactly 20 ms late read 0.020000000000001 s
+    # and failed a 0.02 s bound
+    return np.round(np.concatenate(out), 9) if out else np.zeros(0)
 
 
 def swing_step_of_touchdown(time: float, foot: int, step_duration: float) -> int:
