@@ -56,3 +56,21 @@ def test_a_non_positive_reward_sigma_is_refused() -> None:
         _env(step_sigma=0.0)
     with pytest.raises(ValueError, match=r"velocity_sigma -0\.1"):
         _env(velocity_sigma=-0.1)
+
+
+def test_fast_forward_commands_are_the_configured_share_ahead_of_each_robot() -> None:
+    env = _env(command_sampling="heading", max_command=2.0, fast_command_fraction=0.5, fast_command_min=1.2,
+               fast_command_turn=0.3, seed=7)
+    yaw = yaw_of(env.qpos[:, 3:7])
+    speed = np.linalg.norm(env.command, axis=1)
+    off = np.abs(wrap_angle(np.arctan2(env.command[:, 1], env.command[:, 0]) - yaw))
+    # the heading draws alone put a speed of 1.2-2.0 within 0.3 rad of the yaw 0.4 * 0.3 / pi
+    # = 3.8 % of the time (10 of 256); with half the draws fast: 128 + 5 expected, sd ~8
+    ahead_and_fast = (speed >= 1.2) & (off <= 0.3 + 1e-9)
+    assert 100 < ahead_and_fast.sum() < 165
+    assert speed.max() <= 2.0 + 1e-9
+    env.close()
+    with pytest.raises(ValueError, match="fast_command_fraction"):
+        _env(fast_command_fraction=-0.1)
+    with pytest.raises(ValueError, match="fast_command_min"):
+        _env(fast_command_fraction=0.2, fast_command_min=2.5)

@@ -74,8 +74,12 @@ class StepTrackingEnv:
             raise ValueError("policy_dt must be a multiple of physics_dt")
         if config.planner_com not in PLANNER_COMS:
             raise ValueError(f"planner_com {config.planner_com!r} not in {PLANNER_COMS}")
-        if not 0.0 <= config.zero_command_fraction <= 1.0:
-            raise ValueError(f"zero_command_fraction must be in [0, 1], got {config.zero_command_fraction}")
+        for name in ("zero_command_fraction", "fast_command_fraction"):
+            if not 0.0 <= getattr(config, name) <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {getattr(config, name)}")
+        if config.fast_command_fraction > 0.0 and not 0.0 <= config.fast_command_min <= config.max_command:
+            raise ValueError(f"fast_command_min must be in [0, max_command {config.max_command}], "
+                             f"got {config.fast_command_min}")
         if not (config.velocity_sigma > 0.0 and config.step_sigma > 0.0):
             raise ValueError(f"reward sigmas must be positive, got velocity_sigma {config.velocity_sigma}, "
                              f"step_sigma {config.step_sigma}")
@@ -203,8 +207,19 @@ class StepTrackingEnv:
             cmd = speed[:, None] * np.stack([np.cos(angle), np.sin(angle)], -1)
         else:
             cmd = self.rng.uniform(-cfg.max_command, cfg.max_command, (n, 2))
+        fast = self.rng.random(n) < cfg.fast_command_fraction
+        if fast.any():
+            cmd[fast] = self._fast_forward_commands(rows[fast])
         cmd[self.rng.random(n) < cfg.zero_command_fraction] = 0.0
         self.command[rows] = cmd
+
+    def _fast_forward_commands(self, rows: np.ndarray) -> np.ndarray:
+        """Fast walking near the robot's own heading, the part of the command range the
+        uniform draws visit least (EnvConfig.fast_command_fraction)."""
+        cfg, n = self.config, len(rows)
+        speed = self.rng.uniform(cfg.fast_command_min, cfg.max_command, n)
+        angle = yaw_of(self.qpos[rows, 3:7]) + self.rng.uniform(-cfg.fast_command_turn, cfg.fast_command_turn, n)
+        return speed[:, None] * np.stack([np.cos(angle), np.sin(angle)], -1)
 
     def _reset_envs(self, rows: np.ndarray) -> None:
         if len(rows) == 0:

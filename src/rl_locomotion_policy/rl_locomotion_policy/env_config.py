@@ -44,6 +44,12 @@ class EnvConfig:
     # initial yaw the heading reward exp(-|error| / 0.25) gives almost no signal past 1 rad)
     command_sampling: str = "box"
     max_command_turn: float = 3.141592653589793  # rad, "heading" sampling only
+    # a share of the commands drawn as fast forward walking (any sampling mode): speed in
+    # U[fast_command_min, max_command], direction within fast_command_turn of the yaw. With
+    # "heading" sampling alone 1.3-1.7 m/s within 0.3 rad of the yaw is ~1.5 % of the commands
+    fast_command_fraction: float = 0.0
+    fast_command_min: float = 1.0  # m/s
+    fast_command_turn: float = 0.3  # rad
     velocity_sigma: float = 0.25  # sigma of r_vt (paper 0.25; see rewards.RewardInputs)
     step_sigma: float = 0.25  # sigma of r_cs (paper 0.25; see rewards.RewardInputs)
     # the CoM the planner's eq. 2 and 7 read: "rigid_offset" = base + the CoM offset at q_ref

@@ -82,6 +82,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--step-sigma", type=float, default=EnvConfig.step_sigma, help="sigma of r_cs (paper: 0.25)")
     p.add_argument("--zero-command-fraction", type=float, default=EnvConfig.zero_command_fraction,
                    help="share of sampled commands set to zero (standing / stepping in place)")
+    p.add_argument("--fast-command-fraction", type=float, default=EnvConfig.fast_command_fraction,
+                   help="share of commands drawn as fast forward walking (0: none, the paper)")
+    p.add_argument("--fast-command-min", type=float, default=EnvConfig.fast_command_min,
+                   help="lowest speed of those commands, m/s (the highest is --max-command)")
     p.add_argument("--planner-com", choices=PLANNER_COMS, default=EnvConfig.planner_com,
                    help="the CoM the planner reads: base + offset (as the graph) or the true whole-body CoM")
     p.add_argument("--replan", action="store_true",
@@ -109,6 +113,7 @@ def env_config_from(args: argparse.Namespace) -> EnvConfig:
                    max_command_turn=args.max_command_turn, velocity_sigma=args.velocity_sigma,
                    step_sigma=args.step_sigma, planner_com=args.planner_com,
                    zero_command_fraction=args.zero_command_fraction, planner_replan=args.replan,
+                   fast_command_fraction=args.fast_command_fraction, fast_command_min=args.fast_command_min,
                    randomization=pushes)
 
 
