@@ -15,14 +15,16 @@ def test_default_pushes_are_the_code_release_ones() -> None:
 
 
 def test_added_pushes_change_only_the_push_and_keep_the_other_randomisation() -> None:
-    cfg = env_config_from(parse_args(["--push-mode", "add", "--push-velocity", "0.4", "--step-sigma", "0.1"]))
+    cfg = env_config_from(parse_args(["--push-mode", "add", "--push-velocity", "0.4", "--step-sigma", "0.1",
+                                      "--push-interval", "5"]))
     pushes = cfg.randomization
-    assert (pushes.push_mode, pushes.push_velocity) == ("add", 0.4)
+    assert (pushes.push_mode, pushes.push_velocity, pushes.push_interval_s) == ("add", 0.4, 5.0)
     assert pushes.friction == (0.5, 1.25) and pushes.torso_mass_delta == (-1.0, 1.0) and pushes.obs_noise
     assert cfg.step_sigma == 0.1
 
 
-@pytest.mark.parametrize("argv", [["--push-mode", "shove"], ["--push-velocity", "-0.5"], ["--push-velocity", "nan"]])
+@pytest.mark.parametrize("argv", [["--push-mode", "shove"], ["--push-velocity", "-0.5"], ["--push-velocity", "nan"],
+                                  ["--push-interval", "0"], ["--push-interval", "inf"], ["--push-interval", "nan"]])
 def test_bad_push_arguments_are_refused(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exit_info:
         parse_args(argv)

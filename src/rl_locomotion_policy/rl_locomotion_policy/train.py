@@ -97,17 +97,23 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         "change of v in a random direction (keeps a fast walk fast)")
     p.add_argument("--push-velocity", type=float, default=DomainRandomization.push_velocity,
                    help="v of --push-mode, m/s (code release: 0.5)")
+    p.add_argument("--push-interval", type=float, default=DomainRandomization.push_interval_s,
+                   help="seconds between pushes (code release: 2.5; the evaluation pushes every 5)")
     p.add_argument("--action-std", type=float, default=None,
                    help="set the action noise std after loading --resume (to explore again)")
     args = p.parse_args(argv)
     if not args.push_velocity >= 0.0:
         p.error(f"--push-velocity must be >= 0 m/s, got {args.push_velocity}")
+    if not (EnvConfig.policy_dt <= args.push_interval < float("inf")):
+        p.error(f"--push-interval must be at least one policy period ({EnvConfig.policy_dt} s), "
+                f"got {args.push_interval}")
     return args
 
 
 def env_config_from(args: argparse.Namespace) -> EnvConfig:
     """The training environment the command line asks for (defaults: EnvConfig's)."""
-    pushes = replace(DomainRandomization(), push_mode=args.push_mode, push_velocity=args.push_velocity)
+    pushes = replace(DomainRandomization(), push_mode=args.push_mode, push_velocity=args.push_velocity,
+                     push_interval_s=args.push_interval)
     return replace(EnvConfig(), num_envs=args.num_envs, seed=args.seed, physics_dt=args.physics_dt,
                    nthread=args.threads, max_command=args.max_command, command_sampling=args.command_sampling,
                    max_command_turn=args.max_command_turn, velocity_sigma=args.velocity_sigma,
