@@ -197,28 +197,30 @@ class StepTrackingEnv:
 
     def _sample_commands(self, rows: np.ndarray) -> None:
         cfg, n = self.config, len(rows)
-        if cfg.command_sampling in ("polar", "heading"):
+        if cfg.command_sampling == "heading":
+            cmd = self._commands_near_yaw(rows, 0.0, cfg.max_command_turn)
+        elif cfg.command_sampling == "polar":
             speed = self.rng.uniform(0.0, cfg.max_command, n)
-            if cfg.command_sampling == "polar":
-                angle = self.rng.uniform(-np.pi, np.pi, n)
-            else:
-                quat = self.qpos[rows, 3:7]
-                angle = yaw_of(quat) + self.rng.uniform(-cfg.max_command_turn, cfg.max_command_turn, n)
+            angle = self.rng.uniform(-np.pi, np.pi, n)
             cmd = speed[:, None] * np.stack([np.cos(angle), np.sin(angle)], -1)
         else:
             cmd = self.rng.uniform(-cfg.max_command, cfg.max_command, (n, 2))
-        fast = self.rng.random(n) < cfg.fast_command_fraction
-        if fast.any():
-            cmd[fast] = self._fast_forward_commands(rows[fast])
+        # drawn only when asked for, so a run without fast commands keeps the random stream
+        # (and the seeded reproducibility) it had before the option existed
+        if cfg.fast_command_fraction > 0.0:
+            fast = self.rng.random(n) < cfg.fast_command_fraction
+            if fast.any():
+                cmd[fast] = self._commands_near_yaw(rows[fast], cfg.fast_command_min, cfg.fast_command_turn)
         cmd[self.rng.random(n) < cfg.zero_command_fraction] = 0.0
         self.command[rows] = cmd
 
-    def _fast_forward_commands(self, rows: np.ndarray) -> np.ndarray:
-        """Fast walking near the robot's own heading, the part of the command range the
-        uniform draws visit least (EnvConfig.fast_command_fraction)."""
-        cfg, n = self.config, len(rows)
-        speed = self.rng.uniform(cfg.fast_command_min, cfg.max_command, n)
-        angle = yaw_of(self.qpos[rows, 3:7]) + self.rng.uniform(-cfg.fast_command_turn, cfg.fast_command_turn, n)
+    def _commands_near_yaw(self, rows: np.ndarray, min_speed: float, turn: float) -> np.ndarray:
+        """Speed in U[min_speed, max_command], direction within `turn` of each robot's yaw:
+        the "heading" curriculum (min_speed 0) and the fast forward share
+        (EnvConfig.fast_command_fraction), the part of the range uniform draws visit least."""
+        n = len(rows)
+        speed = self.rng.uniform(min_speed, self.config.max_command, n)
+        angle = yaw_of(self.qpos[rows, 3:7]) + self.rng.uniform(-turn, turn, n)
         return speed[:, None] * np.stack([np.cos(angle), np.sin(angle)], -1)
 
     def _reset_envs(self, rows: np.ndarray) -> None:
