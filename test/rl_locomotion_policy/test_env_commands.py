@@ -56,6 +56,9 @@ def test_a_non_positive_reward_sigma_is_refused() -> None:
         _env(step_sigma=0.0)
     with pytest.raises(ValueError, match=r"velocity_sigma -0\.1"):
         _env(velocity_sigma=-0.1)
+    for bad in (-0.5, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="velocity_scale_gain"):
+            _env(velocity_scale_gain=bad)
 
 
 def test_fast_forward_commands_are_the_configured_share_ahead_of_each_robot() -> None:

@@ -36,6 +36,9 @@ def test_task_terms_by_hand() -> None:
     assert R.velocity_tracking(r)[0] == pytest.approx(np.exp(-((0.5 / 2.0) ** 2) / 0.25))
     r.velocity_sigma = 0.05  # the CPU-budget option sharpens r_vt alone
     assert R.velocity_tracking(r)[0] == pytest.approx(np.exp(-((0.5 / 2.0) ** 2) / 0.05))
+    r.velocity_scale_gain = 0.5  # |v_hat| = 1 m/s: the normalisation 1 + 0.5 * 1
+    assert R.velocity_tracking(r)[0] == pytest.approx(np.exp(-((0.5 / 1.5) ** 2) / 0.05))
+    r.velocity_scale_gain = 1.0
     assert R.base_height(r)[0] == pytest.approx(np.exp(-(0.1**2) / 0.25))
     # both feet down: (1_r - 1_l) = 0, nothing for standing in double support
     assert R.contact_schedule(r)[0] == 0.0

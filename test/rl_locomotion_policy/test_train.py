@@ -30,3 +30,9 @@ def test_bad_push_arguments_are_refused(argv: list[str], capsys: pytest.CaptureF
         parse_args(argv)
     assert exit_info.value.code == 2
     assert "push" in capsys.readouterr().err
+
+
+def test_reward_options_reach_the_environment_and_default_to_the_paper() -> None:
+    assert env_config_from(parse_args([])).velocity_scale_gain == 1.0
+    cfg = env_config_from(parse_args(["--velocity-scale-gain", "0.5", "--velocity-sigma", "0.05"]))
+    assert (cfg.velocity_scale_gain, cfg.velocity_sigma) == (0.5, 0.05)

@@ -83,6 +83,8 @@ class StepTrackingEnv:
         if not (config.velocity_sigma > 0.0 and config.step_sigma > 0.0):
             raise ValueError(f"reward sigmas must be positive, got velocity_sigma {config.velocity_sigma}, "
                              f"step_sigma {config.step_sigma}")
+        if not 0.0 <= config.velocity_scale_gain < float("inf"):
+            raise ValueError(f"velocity_scale_gain must be finite and >= 0, got {config.velocity_scale_gain}")
         self.max_episode_length = round(config.episode_length_s / config.policy_dt)
         self.rng = np.random.default_rng(config.seed)
         self.base_model = load_model(self.robot, config.physics_dt)
@@ -349,7 +351,8 @@ class StepTrackingEnv:
             hip_indices=self.hip_indices, actions=cfg.action_scale * self.actions,
             last_actions=cfg.action_scale * self.last_actions,
             last_last_actions=cfg.action_scale * self.last_last_actions, dt=cfg.policy_dt, terminated=terminated,
-            velocity_sigma=cfg.velocity_sigma, step_sigma=cfg.step_sigma,
+            velocity_sigma=cfg.velocity_sigma, velocity_scale_gain=cfg.velocity_scale_gain,
+            step_sigma=cfg.step_sigma,
         )
         reward, terms = compute_rewards(inputs, cfg.rewards)
         reward[bad] = 0.0

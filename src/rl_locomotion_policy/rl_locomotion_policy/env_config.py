@@ -51,6 +51,7 @@ class EnvConfig:
     fast_command_min: float = 1.0  # m/s
     fast_command_turn: float = 0.3  # rad
     velocity_sigma: float = 0.25  # sigma of r_vt (paper 0.25; see rewards.RewardInputs)
+    velocity_scale_gain: float = 1.0  # k in r_vt's 1 + k |v_hat| (paper 1; rewards.RewardInputs)
     step_sigma: float = 0.25  # sigma of r_cs (paper 0.25; see rewards.RewardInputs)
     # the CoM the planner's eq. 2 and 7 read: "rigid_offset" = base + the CoM offset at q_ref
     # (geometry.rigid_offset_com, what the deployed planner computes from odometry, so the

@@ -42,6 +42,10 @@ class RewardInputs:
     # stands still under a 0.5 m/s command keeps 64 % of r_vt, too little pull to walk in the
     # few million samples we can afford; 0.05 leaves it 11 %. See docs/training.md.
     velocity_sigma: float = 0.25
+    # the coefficient k of |v_hat| in r_vt's normalisation 1 + k |v_hat| (paper: 1). Our
+    # option for fast walking: at k = 1 a 0.3 m/s shortfall at 1.5 m/s keeps 75 % of r_vt
+    # (velocity_sigma 0.05), at k = 0.5 it keeps 56 %; at 0.5 m/s the change is small.
+    velocity_scale_gain: float = 1.0
     # r_cs's own sigma (paper: the common 0.25). Our option against a placement bias: at 0.25
     # a foot 4 cm short of its step keeps 85 % of r_cs; 0.1 leaves it 67 %. docs/training.md.
     step_sigma: float = 0.25
@@ -59,9 +63,10 @@ def base_heading(r: RewardInputs) -> np.ndarray:
 
 
 def velocity_tracking(r: RewardInputs) -> np.ndarray:
-    """r_vt / 4 = exp(-(|v_hat - v| / (1 + |v_hat|))^2 / sigma), planar world velocity."""
+    """r_vt / 4 = exp(-(|v_hat - v| / (1 + k |v_hat|))^2 / sigma), planar world velocity;
+    k = velocity_scale_gain (paper: 1)."""
     error = np.linalg.norm(r.command - r.state.base_lin_vel[:, :2], axis=-1)
-    scale = 1.0 + np.linalg.norm(r.command, axis=-1)
+    scale = 1.0 + r.velocity_scale_gain * np.linalg.norm(r.command, axis=-1)
     return np.exp(-((error / scale) ** 2) / r.velocity_sigma)
 
 

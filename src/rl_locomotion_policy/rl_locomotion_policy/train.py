@@ -79,6 +79,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--max-command-turn", type=float, default=3.141592653589793,
                    help="rad: with heading sampling, how far the command direction may be from the yaw")
     p.add_argument("--velocity-sigma", type=float, default=EnvConfig.velocity_sigma, help="sigma of r_vt (paper: 0.25)")
+    p.add_argument("--velocity-scale-gain", type=float, default=EnvConfig.velocity_scale_gain,
+                   help="k in r_vt's error normalisation 1 + k |v_hat| (paper: 1; lower: errors at speed cost more)")
     p.add_argument("--step-sigma", type=float, default=EnvConfig.step_sigma, help="sigma of r_cs (paper: 0.25)")
     p.add_argument("--zero-command-fraction", type=float, default=EnvConfig.zero_command_fraction,
                    help="share of sampled commands set to zero (standing / stepping in place)")
@@ -117,7 +119,8 @@ def env_config_from(args: argparse.Namespace) -> EnvConfig:
     return replace(EnvConfig(), num_envs=args.num_envs, seed=args.seed, physics_dt=args.physics_dt,
                    nthread=args.threads, max_command=args.max_command, command_sampling=args.command_sampling,
                    max_command_turn=args.max_command_turn, velocity_sigma=args.velocity_sigma,
-                   step_sigma=args.step_sigma, planner_com=args.planner_com,
+                   velocity_scale_gain=args.velocity_scale_gain, step_sigma=args.step_sigma,
+                   planner_com=args.planner_com,
                    zero_command_fraction=args.zero_command_fraction, planner_replan=args.replan,
                    fast_command_fraction=args.fast_command_fraction, fast_command_min=args.fast_command_min,
                    randomization=pushes)
