@@ -10,7 +10,7 @@ import pytest
 from humanoid_common.geometry import wrap_angle, yaw_of
 from humanoid_common.robot import load_robot_config
 from rl_locomotion_policy.env import StepTrackingEnv
-from rl_locomotion_policy.env_config import EnvConfig
+from rl_locomotion_policy.env_config import DomainRandomization, EnvConfig
 
 ROBOT = load_robot_config()
 
@@ -59,6 +59,15 @@ def test_a_non_positive_reward_sigma_is_refused() -> None:
     for bad in (-0.5, float("nan"), float("inf")):
         with pytest.raises(ValueError, match="velocity_scale_gain"):
             _env(velocity_scale_gain=bad)
+
+
+@pytest.mark.parametrize(("field", "value"), [("push_mode", "shove"), ("push_velocity", -0.3),
+                                              ("push_velocity", float("nan")), ("push_interval_s", 0.0),
+                                              ("push_interval_s", float("inf"))])
+def test_bad_push_settings_are_refused_by_the_environment(field: str, value: object) -> None:
+    # built directly (not through the training command line, which reports the same)
+    with pytest.raises(ValueError, match=field):
+        _env(randomization=replace(DomainRandomization(), **{field: value}))
 
 
 def test_fast_forward_commands_are_the_configured_share_ahead_of_each_robot() -> None:

@@ -25,7 +25,7 @@ from humanoid_common.geometry import rigid_offset_com, rotate, rotate_inverse
 from humanoid_common.robot import RobotConfig, load_robot_config
 from lip_footstep_planner.gait import gait_state
 from lip_footstep_planner.planner import FootstepPlanner, PlannerConfig
-from rl_locomotion_policy.env_config import PLANNER_COMS, PUSH_MODES, EnvConfig
+from rl_locomotion_policy.env_config import PLANNER_COMS, EnvConfig, push_problem
 from rl_locomotion_policy.observation import (
     OBSERVATION_SIZE,
     RobotState,
@@ -74,6 +74,8 @@ class StepTrackingEnv:
             raise ValueError("policy_dt must be a multiple of physics_dt")
         if config.planner_com not in PLANNER_COMS:
             raise ValueError(f"planner_com {config.planner_com!r} not in {PLANNER_COMS}")
+        if config.randomization and (problem := push_problem(config.randomization, config.policy_dt)):
+            raise ValueError(problem)
         for name in ("zero_command_fraction", "fast_command_fraction"):
             if not 0.0 <= getattr(config, name) <= 1.0:
                 raise ValueError(f"{name} must be in [0, 1], got {getattr(config, name)}")
@@ -310,10 +312,8 @@ class StepTrackingEnv:
         if dr.push_mode == "add":
             angle = self.rng.uniform(-np.pi, np.pi, len(rows))
             self.qvel[rows, 0:2] += dr.push_velocity * np.stack([np.cos(angle), np.sin(angle)], -1)
-        elif dr.push_mode == "set":
+        else:  # "set" (the constructor refused any other mode)
             self.qvel[rows, 0:2] = self.rng.uniform(-dr.push_velocity, dr.push_velocity, (len(rows), 2))
-        else:
-            raise ValueError(f"push_mode {dr.push_mode!r} not in {PUSH_MODES}")
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         cfg = self.config

@@ -31,6 +31,19 @@ class DomainRandomization:
     )
 
 
+def push_problem(dr: DomainRandomization, policy_dt: float) -> str | None:
+    """What is wrong with the push settings (None: nothing). The environment refuses them
+    (ValueError) and the training command line reports them (exit status 2)."""
+    if dr.push_mode not in PUSH_MODES:
+        return f"push_mode {dr.push_mode!r} not in {PUSH_MODES}"
+    if not 0.0 <= dr.push_velocity < float("inf"):
+        return f"push_velocity must be finite and >= 0 m/s, got {dr.push_velocity}"
+    if not policy_dt <= dr.push_interval_s < float("inf"):
+        return (f"push_interval_s must be finite and at least one policy period ({policy_dt} s), "
+                f"got {dr.push_interval_s}")
+    return None
+
+
 @dataclass(frozen=True)
 class EnvConfig:
     num_envs: int = 1024

@@ -30,7 +30,7 @@ import torch
 
 from rl_locomotion_policy.contract import contract_for
 from rl_locomotion_policy.env import StepTrackingEnv
-from rl_locomotion_policy.env_config import PLANNER_COMS, PUSH_MODES, DomainRandomization, EnvConfig
+from rl_locomotion_policy.env_config import PLANNER_COMS, PUSH_MODES, DomainRandomization, EnvConfig, push_problem
 from rl_locomotion_policy.export import export_onnx, export_torchscript
 from rl_locomotion_policy.train_config import ppo_runner_config
 
@@ -104,18 +104,19 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--action-std", type=float, default=None,
                    help="set the action noise std after loading --resume (to explore again)")
     args = p.parse_args(argv)
-    if not args.push_velocity >= 0.0:
-        p.error(f"--push-velocity must be >= 0 m/s, got {args.push_velocity}")
-    if not (EnvConfig.policy_dt <= args.push_interval < float("inf")):
-        p.error(f"--push-interval must be at least one policy period ({EnvConfig.policy_dt} s), "
-                f"got {args.push_interval}")
+    if problem := push_problem(_pushes_from(args), EnvConfig.policy_dt):
+        p.error(problem)
     return args
+
+
+def _pushes_from(args: argparse.Namespace) -> DomainRandomization:
+    return replace(DomainRandomization(), push_mode=args.push_mode, push_velocity=args.push_velocity,
+                   push_interval_s=args.push_interval)
 
 
 def env_config_from(args: argparse.Namespace) -> EnvConfig:
     """The training environment the command line asks for (defaults: EnvConfig's)."""
-    pushes = replace(DomainRandomization(), push_mode=args.push_mode, push_velocity=args.push_velocity,
-                     push_interval_s=args.push_interval)
+    pushes = _pushes_from(args)
     return replace(EnvConfig(), num_envs=args.num_envs, seed=args.seed, physics_dt=args.physics_dt,
                    nthread=args.threads, max_command=args.max_command, command_sampling=args.command_sampling,
                    max_command_turn=args.max_command_turn, velocity_sigma=args.velocity_sigma,
