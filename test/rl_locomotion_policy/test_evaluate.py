@@ -82,6 +82,30 @@ def test_a_gait_exactly_at_the_timing_bound_meets_it(delay: float) -> None:
     np.testing.assert_allclose(errors, delay, atol=1e-9)
 
 
+def test_touchdowns_per_step_count_the_scuffs_of_a_swing_foot() -> None:
+    """A clean alternating gait touches down once per step; a swing foot that touches the
+    ground for 20 ms, 30 ms after each lift-off, adds one touchdown per step."""
+    dt = 0.001
+    t = np.arange(int(6.0 / dt)) * dt
+    n = np.floor(t / TS + 1e-9).astype(int)
+    right, left = n % 2 == 0, n % 2 == 1
+    contact = np.stack([right, left], -1)
+    in_step = t - n * TS
+    brush = (in_step >= 0.03) & (in_step < 0.05)
+    scuffing = contact | np.stack([brush & ~right, brush & ~left], -1)
+    steps = (6.0 - 2.0) / TS  # 11.43 scheduled steps in [2, 6)
+    # touchdowns at k T_s for k = 6..17 (2.1 .. 5.95 s): 12 of them
+    assert m.touchdown_count(contact, dt, 2.0, 6.0) == 12
+    assert m.touchdown_count(scuffing, dt, 2.0, 6.0) == 24
+    assert m.touchdown_count(contact, dt, 2.0, 6.0) / steps == pytest.approx(12 / 11.43, abs=1e-3)
+    # the timing median sees them: none of the clean events is off, about half of the
+    # scuffing gait's are (its brush lift-offs 50 ms, its brush touchdowns 320 ms), which
+    # puts the median on the edge of the 20 ms bound with steps that are all on time
+    assert np.all(m.contact_timing_errors(contact, dt, TS, 2.0, 6.0) == 0.0)
+    off = m.contact_timing_errors(scuffing, dt, TS, 2.0, 6.0) > Thresholds().timing_error
+    assert 0.45 <= off.mean() <= 0.5
+
+
 def test_swing_step_of_touchdown_matches_the_nearest_scheduled_end() -> None:
     # left swings in even steps (ends at 0.35, 1.05, ...), right in odd ones (ends 0.70, 1.40, ...)
     assert m.swing_step_of_touchdown(0.36, m.LEFT, TS) == 0

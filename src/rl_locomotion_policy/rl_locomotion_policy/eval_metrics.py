@@ -77,6 +77,19 @@ def contact_timing_errors(
     return np.round(np.concatenate(out), 9) if out else np.zeros(0)
 
 
+def touchdown_count(contact: np.ndarray, dt: float, t_min: float = 0.0, t_max: float = np.inf) -> int:
+    """Touchdowns of both feet with t_min <= t < t_max. contact: (T, 2) bool, sample i at i dt.
+
+    A clean gait touches down once per step (T_s); a swing foot that brushes the ground
+    (a scuff) adds a touchdown and a lift-off, both far from the schedule, which is how a
+    scuffing gait fails the timing median while its steps are on time."""
+    count = 0
+    for foot in (RIGHT, LEFT):
+        times = contact_events(contact[:, foot], dt).touchdown
+        count += int(np.count_nonzero((times >= t_min) & (times < t_max)))
+    return count
+
+
 def swing_step_of_touchdown(time: float, foot: int, step_duration: float) -> int:
     """The step n in which `foot` swings whose scheduled end (n+1) T_s is nearest to a
     touchdown at `time` (s); the right foot swings in odd steps, the left in even ones.

@@ -211,7 +211,11 @@ def _capture_offset_report(trace: Trace, offsets: np.ndarray) -> dict:
     speed = float(np.linalg.norm(clamp_command(command, PLANNER.max_speed, PLANNER.min_speed)))
     omega = float(np.median(trace.omega[:, 1:]))
     return {
-        "capture_offset_median_m": [float(v) for v in np.median(offsets, 0)],
+        "touchdowns_per_step": "touchdowns of both feet after 2 s per scheduled step (T_s) to the fall/end: 1 for "
+                           "a clean gait, more when a swing foot brushes the ground (each brush is a touchdown "
+                           "and a lift-off far from the schedule, counted in timing_error_median); a diagnostic, "
+                           "not a pass criterion",
+    "capture_offset_median_m": [float(v) for v in np.median(offsets, 0)],
         "capture_offset_lip_m": [float(v) for v in m.lip_fixed_point_offset(speed, trace.step_width, omega,
                                                                             trace.step_duration)],
         "target_gain": float(np.exp(omega * trace.step_duration)),
@@ -223,8 +227,11 @@ def scenario_metrics(trace: Trace, th: Thresholds) -> dict:
     sc = trace.scenario
     fall = trace.fall_s
     vel_err, td_err, timing_err = [], [], []
+    touchdowns, scheduled_steps = 0, 0.0
     for ep in range(len(fall)):
         end = min(fall[ep], trace.duration_s)
+        touchdowns += m.touchdown_count(trace.contact[ep], trace.dt_physics, th.settle_s, end)
+        scheduled_steps += max(0.0, end - th.settle_s) / trace.step_duration
         vel_err.append(m.windowed_velocity_errors(trace.base_vel[ep], trace.command[ep], trace.dt_policy,
                                                   th.window_s, th.settle_s, fall[ep]))
         td_err.append(m.touchdown_errors(trace.contact[ep], trace.feet_xy[ep], trace.dt_physics,
@@ -241,6 +248,7 @@ def scenario_metrics(trace: Trace, th: Thresholds) -> dict:
         "velocity_mae": _num(float(np.mean(vel)) if len(vel) else float("nan")), "velocity_windows": len(vel),
         "touchdown_error_median": _num(m.median_or_nan(td)), "touchdowns": len(td),
         "timing_error_median": _num(m.median_or_nan(timing)), "contact_events": len(timing),
+        "touchdowns_per_step": _num(touchdowns / scheduled_steps if scheduled_steps else float("nan")),
     }
     if sc.turn_command is None:
         out.update(_capture_offset_report(trace, _capture_offsets(trace, th)))
@@ -302,7 +310,7 @@ class Summary:
 
 def format_table(scenarios: dict) -> str:
     """The pass/fail table printed by the command."""
-    head = f"{'scenario':<18} {'surv':>5} {'v MAE':>7} {'td med':>7} {'t med':>6} {'head':>5}  pass"
+    head = f"{'scenario':<18} {'surv':>5} {'v MAE':>7} {'td med':>7} {'t med':>6} {'td/st':>5} {'head':>5}  pass"
     lines = [head, "-" * len(head)]
 
     def f(x: float | None, fmt: str) -> str:
@@ -312,7 +320,7 @@ def format_table(scenarios: dict) -> str:
         flag = "PASS" if s["pass"] else "FAIL"
         lines.append(f"{name:<18} {s['survival']:>5.2f} {f(s['velocity_mae'], '7.3f'):>7} "
                      f"{f(s['touchdown_error_median'], '7.3f'):>7} {f(s['timing_error_median'], '6.3f'):>6} "
-                     f"{f(s.get('heading_follow_share'), '5.2f'):>5}  {flag}{'' if s['required'] else ' (report)'}")
+                     f"{f(s.get('touchdowns_per_step'), '5.2f'):>5} {f(s.get('heading_follow_share'), '5.2f'):>5}  {flag}{'' if s['required'] else ' (report)'}")
     return "\n".join(lines)
 
 
