@@ -250,6 +250,8 @@ def test_evaluate_command_writes_summary_and_figures(smoke_policy: Path, tmp_pat
     assert set(summary["scenarios"]) == {"forward_0.5", "turn_90"}
     s = summary["scenarios"]["forward_0.5"]
     assert s["episodes"] == 2 and 0.0 <= s["survival"] <= 1.0 and isinstance(s["pass"], bool)
+    assert s["touchdowns_per_step"] is None or s["touchdowns_per_step"] >= 0.0  # None: no time after settling
+    assert "touchdowns_per_step" in summary["definitions"]
     assert summary["settings"]["physics_dt"] == 0.001
     assert summary["settings"]["planner_replan"] is True  # as config/lip_footstep_planner.yaml has it
     assert summary["settings"]["randomization"]["push_mode"] == "add"
@@ -292,5 +294,7 @@ def test_committed_policy_stands_and_walks() -> None:
     walk = run_scenario(policy, forward, episodes=2, duration_s=3.0, seed=0, robot=ROBOT, threads=1, replan=replan)
     assert np.all(~np.isfinite(walk.fall_s)), f"fell at {walk.fall_s} s"
     assert np.all(walk.base_xy[:, -1, 0] - walk.base_xy[:, 0, 0] > 0.5)
+    # one touchdown per step at 0.5 m/s (2-3 s: about 3 steps a foot, so 0.6-1.4 is clean)
+    assert 0.6 <= scenario_metrics(walk, Thresholds())["touchdowns_per_step"] <= 1.4
     still = run_scenario(policy, stand, episodes=2, duration_s=3.0, seed=0, robot=ROBOT, threads=1, replan=replan)
     assert scenario_metrics(still, Thresholds())["survival"] == 1.0

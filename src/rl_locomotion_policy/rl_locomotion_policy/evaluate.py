@@ -211,11 +211,7 @@ def _capture_offset_report(trace: Trace, offsets: np.ndarray) -> dict:
     speed = float(np.linalg.norm(clamp_command(command, PLANNER.max_speed, PLANNER.min_speed)))
     omega = float(np.median(trace.omega[:, 1:]))
     return {
-        "touchdowns_per_step": "touchdowns of both feet after 2 s per scheduled step (T_s) to the fall/end: 1 for "
-                           "a clean gait, more when a swing foot brushes the ground (each brush is a touchdown "
-                           "and a lift-off far from the schedule, counted in timing_error_median); a diagnostic, "
-                           "not a pass criterion",
-    "capture_offset_median_m": [float(v) for v in np.median(offsets, 0)],
+        "capture_offset_median_m": [float(v) for v in np.median(offsets, 0)],
         "capture_offset_lip_m": [float(v) for v in m.lip_fixed_point_offset(speed, trace.step_width, omega,
                                                                             trace.step_duration)],
         "target_gain": float(np.exp(omega * trace.step_duration)),
@@ -284,6 +280,10 @@ DEFINITIONS = {
                               "after 2 s, m",
     "timing_error_median": "median |event time - nearest scheduled event of the same foot and kind| over "
                            "touchdowns and lift-offs after 2 s, 1 kHz contact traces (touch > 1 N), s",
+    "touchdowns_per_step": "touchdowns of both feet after 2 s per scheduled step (T_s) to the fall/end: 1 for "
+                           "a clean gait, more when a swing foot brushes the ground (each brush is a touchdown "
+                           "and a lift-off far from the schedule, counted in timing_error_median); a diagnostic, "
+                           "not a pass criterion",
     "capture_offset_median_m": "median over steps after 2 s of the capture point (eq. 2, of the CoM the "
                                "planner reads) minus the support foot at the step's start, (along the "
                                "heading, across towards the swing side), m; capture_offset_lip_m: the same "
@@ -320,7 +320,8 @@ def format_table(scenarios: dict) -> str:
         flag = "PASS" if s["pass"] else "FAIL"
         lines.append(f"{name:<18} {s['survival']:>5.2f} {f(s['velocity_mae'], '7.3f'):>7} "
                      f"{f(s['touchdown_error_median'], '7.3f'):>7} {f(s['timing_error_median'], '6.3f'):>6} "
-                     f"{f(s.get('touchdowns_per_step'), '5.2f'):>5} {f(s.get('heading_follow_share'), '5.2f'):>5}  {flag}{'' if s['required'] else ' (report)'}")
+                     f"{f(s.get('touchdowns_per_step'), '5.2f'):>5} {f(s.get('heading_follow_share'), '5.2f'):>5}  "
+                     f"{flag}{'' if s['required'] else ' (report)'}")
     return "\n".join(lines)
 
 
