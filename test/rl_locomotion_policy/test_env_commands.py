@@ -59,6 +59,9 @@ def test_a_non_positive_reward_sigma_is_refused() -> None:
     for bad in (-0.5, float("nan"), float("inf")):
         with pytest.raises(ValueError, match="velocity_scale_gain"):
             _env(velocity_scale_gain=bad)
+    for bad in (0.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="touchdown_tolerance_s"):
+            _env(touchdown_tolerance_s=bad)
 
 
 @pytest.mark.parametrize(("field", "value"), [("push_mode", "shove"), ("push_velocity", -0.3),

@@ -95,6 +95,48 @@ def test_weights_scale_by_dt_except_termination() -> None:
     assert total[0] == pytest.approx(0.02 - 100.0)
 
 
+def _trace(events: dict[tuple[int, int], bool], samples: int = 6) -> np.ndarray:
+    """(1, samples, 2) contact trace, in contact everywhere except the (sample, foot) given."""
+    touch = np.ones((1, samples, 2), dtype=bool)
+    for (k, foot), value in events.items():
+        touch[0, k, foot] = value
+    return touch
+
+
+def test_touchdowns_far_from_the_schedule_are_counted_and_near_ones_are_not() -> None:
+    t_s, dt = 0.35, 0.002
+    # sample k at t_first + (k - 1) dt: a right touchdown at sample 3 is at t_first + 0.004 s
+    right_down_at_3 = _trace({(0, 0): False, (1, 0): False, (2, 0): False})
+    count = R.count_unscheduled_touchdowns
+    # the right foot is due at 2 k T_s: at 0.70 s + 0.004 (4 ms late) it is on time
+    assert count(right_down_at_3, np.array([0.70]), dt, t_s, 0.05)[0] == 0
+    # 0.37 s + 0.004: 20 ms after its scheduled lift-off (0.35 s), 0.326 s from 0.70: chatter
+    assert count(right_down_at_3, np.array([0.37]), dt, t_s, 0.05)[0] == 1
+    # 20 ms late is within a 0.05 s tolerance, 70 ms late is not; the tolerance decides
+    assert count(right_down_at_3, np.array([0.716]), dt, t_s, 0.05)[0] == 0
+    assert count(right_down_at_3, np.array([0.766]), dt, t_s, 0.05)[0] == 1
+    assert count(right_down_at_3, np.array([0.766]), dt, t_s, 0.08)[0] == 0
+    # the left foot is due at (2 k + 1) T_s: 0.35 is on time, 0.70 (its lift-off) is not
+    left_down_at_1 = _trace({(0, 1): False})  # touchdown at t_first + 0
+    assert count(left_down_at_1, np.array([0.35]), dt, t_s, 0.05)[0] == 0
+    assert count(left_down_at_1, np.array([0.70]), dt, t_s, 0.05)[0] == 1
+    # a foot already down at sample 0 (no transition) and a lift-off are no touchdowns
+    assert count(_trace({(3, 0): False, (4, 0): False, (5, 0): False}), np.array([0.37]), dt, t_s, 0.05)[0] == 0
+    # two re-touches of the right foot in one period (down, up, down): both counted
+    chatter = _trace({(0, 0): False, (2, 0): False, (3, 0): False})
+    assert count(chatter, np.array([0.37]), dt, t_s, 0.05)[0] == 2
+
+
+def test_the_unscheduled_touchdown_term_is_a_count_not_scaled_by_dt() -> None:
+    r = _inputs(unscheduled_touchdown_count=np.array([2.0]))
+    assert R.unscheduled_touchdowns(r)[0] == -2.0
+    assert R.unscheduled_touchdowns(_inputs())[0] == 0.0  # not counted: nothing
+    weights = R.reward_weights_from({name: 0.0 for name in R.REWARD_TERMS} | {"unscheduled_touchdowns": 0.5})
+    total, terms = R.compute_rewards(r, weights)
+    assert terms["unscheduled_touchdowns"][0] == total[0] == pytest.approx(-1.0)  # 0.5 per event, dt = 0.01 not applied
+    assert R.RewardWeights().unscheduled_touchdowns == 0.0  # the paper's reward by default
+
+
 def test_unknown_reward_term_is_named() -> None:
     with pytest.raises(ValueError, match="feet_air_time"):
         R.reward_weights_from({"feet_air_time": 1.0})

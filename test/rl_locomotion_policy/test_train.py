@@ -36,3 +36,15 @@ def test_reward_options_reach_the_environment_and_default_to_the_paper() -> None
     assert env_config_from(parse_args([])).velocity_scale_gain == 1.0
     cfg = env_config_from(parse_args(["--velocity-scale-gain", "0.5", "--velocity-sigma", "0.05"]))
     assert (cfg.velocity_scale_gain, cfg.velocity_sigma) == (0.5, 0.05)
+    assert env_config_from(parse_args([])).rewards.unscheduled_touchdowns == 0.0  # not in the paper: off
+    cfg = env_config_from(parse_args(["--unscheduled-touchdown-weight", "0.5", "--touchdown-tolerance", "0.04"]))
+    assert (cfg.rewards.unscheduled_touchdowns, cfg.touchdown_tolerance_s) == (0.5, 0.04)
+    assert cfg.rewards.contact_schedule == 9.0  # the other weights stay the paper's
+
+
+@pytest.mark.parametrize("weight", ["-0.5", "nan", "inf"])
+def test_a_bad_unscheduled_touchdown_weight_is_refused(weight: str, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        parse_args(["--unscheduled-touchdown-weight", weight])
+    assert exc.value.code == 2
+    assert "--unscheduled-touchdown-weight" in capsys.readouterr().err

@@ -35,7 +35,7 @@ from rl_locomotion_policy.observation import (
     projected_gravity,
     yaw_of,
 )
-from rl_locomotion_policy.rewards import RewardInputs, compute_rewards
+from rl_locomotion_policy.rewards import RewardInputs, compute_rewards, count_unscheduled_touchdowns
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
@@ -87,6 +87,8 @@ class StepTrackingEnv:
                              f"step_sigma {config.step_sigma}")
         if not 0.0 <= config.velocity_scale_gain < float("inf"):
             raise ValueError(f"velocity_scale_gain must be finite and >= 0, got {config.velocity_scale_gain}")
+        if not 0.0 < config.touchdown_tolerance_s < float("inf"):
+            raise ValueError(f"touchdown_tolerance_s must be finite and > 0 s, got {config.touchdown_tolerance_s}")
         self.max_episode_length = round(config.episode_length_s / config.policy_dt)
         self.rng = np.random.default_rng(config.seed)
         self.base_model = load_model(self.robot, config.physics_dt)
@@ -194,8 +196,20 @@ class StepTrackingEnv:
         )
 
     def contacts(self) -> np.ndarray:
-        touch = np.stack([self.sensor("right_touch")[:, 0], self.sensor("left_touch")[:, 0]], 1)
+        return self._touching(self.sensordata)
+
+    def _touching(self, sensordata: np.ndarray) -> np.ndarray:
+        """Contact [right, left] (..., 2) bool from sensordata (..., nsensordata)."""
+        touch = np.stack([sensordata[..., self._sensor("right_touch")][..., 0],
+                          sensordata[..., self._sensor("left_touch")][..., 0]], -1)
         return touch > self.config.contact_force_threshold
+
+    def _unscheduled_touchdowns(self, before: np.ndarray, substeps: np.ndarray, t_start: np.ndarray) -> np.ndarray:
+        """(B,) touchdowns in the last policy period far from the schedule: the contact at the
+        end of the previous period (before, (B, 2)) and at each physics step (substeps)."""
+        trace = np.concatenate([before[:, None, :], self._touching(substeps)], axis=1)
+        return count_unscheduled_touchdowns(trace, t_start, self.config.physics_dt, self.robot.step_duration,
+                                            self.config.touchdown_tolerance_s)
 
     # --- reset --------------------------------------------------------------------------------
 
@@ -323,6 +337,7 @@ class StepTrackingEnv:
         ctrl = np.repeat((q_des @ self.jac.T)[:, None, :], self.substeps, axis=1)
         models = [self.models[v] for v in self.variant]
         states, sensordata = self._state_buf, self._sensor_buf
+        contact_before, t_start = self.contacts(), self.elapsed.copy()
         self._pool.rollout(
             models, self._datas, np.ascontiguousarray(self.state), np.ascontiguousarray(ctrl), nstep=self.substeps,
             skip_checks=True, state=states, sensordata=sensordata,
@@ -353,6 +368,7 @@ class StepTrackingEnv:
             last_last_actions=cfg.action_scale * self.last_last_actions, dt=cfg.policy_dt, terminated=terminated,
             velocity_sigma=cfg.velocity_sigma, velocity_scale_gain=cfg.velocity_scale_gain,
             step_sigma=cfg.step_sigma,
+            unscheduled_touchdown_count=self._unscheduled_touchdowns(contact_before, sensordata, t_start),
         )
         reward, terms = compute_rewards(inputs, cfg.rewards)
         reward[bad] = 0.0

@@ -80,6 +80,9 @@ class EnvConfig:
     action_scale: float = 1.0  # q_des = q_ref + action_scale * a (the paper: q_ref + a)
     action_clip: float = 1.5  # |a| bound, rad of residual
     contact_force_threshold: float = 1.0  # N, a touch sensor above this = contact
+    # a touchdown further than this from its foot's scheduled one is "unscheduled" (the
+    # unscheduled_touchdowns term, weight 0 by default: rewards.RewardWeights)
+    touchdown_tolerance_s: float = 0.05
     # terminations (Table III)
     max_base_speed: float = 10.0
     max_base_ang_speed: float = 5.0

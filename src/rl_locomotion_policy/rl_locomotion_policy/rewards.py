@@ -1,8 +1,9 @@
 """Reward terms of the paper (Sec. IV-C and Table III) as small pure functions.
 
 Each term returns (B,) before its weight. The paper's leading coefficients (1, 2, 4, 9)
-are the weights in RewardWeights; all weights but termination are multiplied by the
-policy period dt (as the code release does). sigma = 0.25.
+are the weights in RewardWeights; all weights but those of the event counts (termination,
+and our unscheduled_touchdowns) are multiplied by the policy period dt (as the code release
+does). sigma = 0.25.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from rl_locomotion_policy.eval_metrics import LEFT, RIGHT, schedule_errors, scheduled_phase_offset
 from rl_locomotion_policy.observation import RobotState, projected_gravity, wrap_angle, yaw_of
 
 
@@ -49,6 +51,33 @@ class RewardInputs:
     # r_cs's own sigma (paper: the common 0.25). Our option against a placement bias: at 0.25
     # a foot 4 cm short of its step keeps 85 % of r_cs; 0.1 leaves it 67 %. docs/training.md.
     step_sigma: float = 0.25
+    # (B,) touchdowns in this policy period far from the schedule (count_unscheduled_touchdowns);
+    # None = not counted (the term then gives 0). Our addition, not in the paper.
+    unscheduled_touchdown_count: np.ndarray | None = None
+
+
+def count_unscheduled_touchdowns(
+    touch: np.ndarray, t_first: np.ndarray, sample_dt: float, step_duration: float, tolerance: float,
+) -> np.ndarray:
+    """Touchdowns more than `tolerance` (s) from the nearest scheduled touchdown of their foot.
+
+    touch: (B, S + 1, 2) bool contact trace [right, left] at the physics rate, sample 0 the
+    last one of the previous policy period, sample k at t_first + (k - 1) sample_dt (s, on
+    the gait clock; t_first (B,)). A touchdown is a no-contact -> contact transition, timed
+    and matched as the evaluation's contact timing error does (eval_metrics: the right foot
+    is due at 2k T_s, the left at (2k + 1) T_s). Toe-off chatter (lift off, touch again
+    ~20 ms later) is ~T_s from any scheduled touchdown, so it counts; a step a few ms early
+    or late does not. Returns (B,) counts.
+    """
+    touch = np.asarray(touch, dtype=bool)
+    new = touch[:, 1:] & ~touch[:, :-1]  # (B, S, 2)
+    times = t_first[:, None] + sample_dt * np.arange(new.shape[1])[None, :]  # (B, S)
+    count = np.zeros(touch.shape[0])
+    for foot in (RIGHT, LEFT):
+        first = scheduled_phase_offset(foot, "touchdown", step_duration)
+        far = schedule_errors(times, first, 2.0 * step_duration) > tolerance
+        count += np.count_nonzero(new[:, :, foot] & far, axis=1)
+    return count
 
 
 def base_height(r: RewardInputs) -> np.ndarray:
@@ -137,6 +166,15 @@ def base_tilt(r: RewardInputs) -> np.ndarray:
     return np.exp(-(g[:, 0] ** 2 + g[:, 1] ** 2) / r.sigma)
 
 
+def unscheduled_touchdowns(r: RewardInputs) -> np.ndarray:
+    """-(touchdowns far from the schedule in this period): our addition against toe-off
+    chatter, which r_cs barely charges (a 20 ms re-touch where phi_contact is still small).
+    docs/training.md, Session 11."""
+    if r.unscheduled_touchdown_count is None:
+        return np.zeros(r.state.base_pos.shape[0])
+    return -np.asarray(r.unscheduled_touchdown_count, dtype=float)
+
+
 def termination(r: RewardInputs) -> np.ndarray:
     return -r.terminated.astype(float)
 
@@ -159,8 +197,9 @@ REWARD_TERMS: dict[str, RewardTerm] = {
     "base_z_velocity": base_z_velocity,
     "base_tilt": base_tilt,
     "termination": termination,
+    "unscheduled_touchdowns": unscheduled_touchdowns,
 }
-UNSCALED_BY_DT = ("termination",)
+UNSCALED_BY_DT = ("termination", "unscheduled_touchdowns")  # counts of events, not rates
 
 
 @dataclass(frozen=True)
@@ -182,6 +221,7 @@ class RewardWeights:
     base_z_velocity: float = 1e-1
     base_tilt: float = 1.0
     termination: float = 100.0
+    unscheduled_touchdowns: float = 0.0  # per event; our addition, 0 = the paper's reward
 
     def as_dict(self) -> dict[str, float]:
         return {f.name: getattr(self, f.name) for f in fields(self)}

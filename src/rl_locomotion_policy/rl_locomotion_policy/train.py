@@ -32,6 +32,7 @@ from rl_locomotion_policy.contract import contract_for
 from rl_locomotion_policy.env import StepTrackingEnv
 from rl_locomotion_policy.env_config import PLANNER_COMS, PUSH_MODES, DomainRandomization, EnvConfig, push_problem
 from rl_locomotion_policy.export import export_onnx, export_torchscript
+from rl_locomotion_policy.rewards import RewardWeights
 from rl_locomotion_policy.train_config import ppo_runner_config
 
 
@@ -101,11 +102,18 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                    help="v of --push-mode, m/s (code release: 0.5)")
     p.add_argument("--push-interval", type=float, default=DomainRandomization.push_interval_s,
                    help="seconds between pushes (code release: 2.5; the evaluation pushes every 5)")
+    p.add_argument("--unscheduled-touchdown-weight", type=float, default=RewardWeights.unscheduled_touchdowns,
+                   help="penalty per touchdown further than --touchdown-tolerance from the schedule "
+                        "(our addition against toe-off chatter; 0 = the paper's reward)")
+    p.add_argument("--touchdown-tolerance", type=float, default=EnvConfig.touchdown_tolerance_s,
+                   help="s, see --unscheduled-touchdown-weight")
     p.add_argument("--action-std", type=float, default=None,
                    help="set the action noise std after loading --resume (to explore again)")
     args = p.parse_args(argv)
     if problem := push_problem(_pushes_from(args), EnvConfig.policy_dt):
         p.error(problem)
+    if not 0.0 <= args.unscheduled_touchdown_weight < float("inf"):
+        p.error(f"--unscheduled-touchdown-weight must be finite and >= 0, got {args.unscheduled_touchdown_weight}")
     return args
 
 
@@ -124,6 +132,8 @@ def env_config_from(args: argparse.Namespace) -> EnvConfig:
                    planner_com=args.planner_com,
                    zero_command_fraction=args.zero_command_fraction, planner_replan=args.replan,
                    fast_command_fraction=args.fast_command_fraction, fast_command_min=args.fast_command_min,
+                   touchdown_tolerance_s=args.touchdown_tolerance,
+                   rewards=replace(RewardWeights(), unscheduled_touchdowns=args.unscheduled_touchdown_weight),
                    randomization=pushes)
 
 
