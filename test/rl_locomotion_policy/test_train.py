@@ -42,9 +42,13 @@ def test_reward_options_reach_the_environment_and_default_to_the_paper() -> None
     assert cfg.rewards.contact_schedule == 9.0  # the other weights stay the paper's
 
 
-@pytest.mark.parametrize("weight", ["-0.5", "nan", "inf"])
-def test_a_bad_unscheduled_touchdown_weight_is_refused(weight: str, capsys: pytest.CaptureFixture[str]) -> None:
+@pytest.mark.parametrize(("flag", "value"), [("--unscheduled-touchdown-weight", "-0.5"),
+                                            ("--unscheduled-touchdown-weight", "nan"),
+                                            ("--unscheduled-touchdown-weight", "inf"),
+                                            ("--touchdown-tolerance", "0"), ("--touchdown-tolerance", "nan")])
+def test_bad_unscheduled_touchdown_settings_are_refused(flag: str, value: str,
+                                                        capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exc:
-        parse_args(["--unscheduled-touchdown-weight", weight])
+        parse_args([flag, value])
     assert exc.value.code == 2
-    assert "--unscheduled-touchdown-weight" in capsys.readouterr().err
+    assert flag in capsys.readouterr().err

@@ -114,6 +114,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         p.error(problem)
     if not 0.0 <= args.unscheduled_touchdown_weight < float("inf"):
         p.error(f"--unscheduled-touchdown-weight must be finite and >= 0, got {args.unscheduled_touchdown_weight}")
+    if not 0.0 < args.touchdown_tolerance < float("inf"):
+        p.error(f"--touchdown-tolerance must be finite and > 0 s, got {args.touchdown_tolerance}")
     return args
 
 
