@@ -25,7 +25,7 @@ from humanoid_common.geometry import rigid_offset_com, rotate, rotate_inverse
 from humanoid_common.robot import RobotConfig, load_robot_config
 from lip_footstep_planner.gait import gait_state
 from lip_footstep_planner.planner import FootstepPlanner, PlannerConfig
-from rl_locomotion_policy.env_config import PLANNER_COMS, EnvConfig, push_problem
+from rl_locomotion_policy.env_config import PLANNER_COMS, EnvConfig, push_problem, touchdown_tolerance_problem
 from rl_locomotion_policy.observation import (
     OBSERVATION_SIZE,
     RobotState,
@@ -87,8 +87,8 @@ class StepTrackingEnv:
                              f"step_sigma {config.step_sigma}")
         if not 0.0 <= config.velocity_scale_gain < float("inf"):
             raise ValueError(f"velocity_scale_gain must be finite and >= 0, got {config.velocity_scale_gain}")
-        if not 0.0 < config.touchdown_tolerance_s < float("inf"):
-            raise ValueError(f"touchdown_tolerance_s must be finite and > 0 s, got {config.touchdown_tolerance_s}")
+        if problem := touchdown_tolerance_problem(config.touchdown_tolerance_s):
+            raise ValueError(problem)
         self.max_episode_length = round(config.episode_length_s / config.policy_dt)
         self.rng = np.random.default_rng(config.seed)
         self.base_model = load_model(self.robot, config.physics_dt)
@@ -337,7 +337,9 @@ class StepTrackingEnv:
         ctrl = np.repeat((q_des @ self.jac.T)[:, None, :], self.substeps, axis=1)
         models = [self.models[v] for v in self.variant]
         states, sensordata = self._state_buf, self._sensor_buf
-        contact_before, t_start = self.contacts(), self.elapsed.copy()
+        # the unscheduled-touchdown count only where its term is weighted (off by default)
+        count_touchdowns = cfg.rewards.unscheduled_touchdowns != 0.0
+        contact_before, t_start = (self.contacts(), self.elapsed.copy()) if count_touchdowns else (None, None)
         self._pool.rollout(
             models, self._datas, np.ascontiguousarray(self.state), np.ascontiguousarray(ctrl), nstep=self.substeps,
             skip_checks=True, state=states, sensordata=sensordata,
@@ -368,7 +370,8 @@ class StepTrackingEnv:
             last_last_actions=cfg.action_scale * self.last_last_actions, dt=cfg.policy_dt, terminated=terminated,
             velocity_sigma=cfg.velocity_sigma, velocity_scale_gain=cfg.velocity_scale_gain,
             step_sigma=cfg.step_sigma,
-            unscheduled_touchdown_count=self._unscheduled_touchdowns(contact_before, sensordata, t_start),
+            unscheduled_touchdown_count=(self._unscheduled_touchdowns(contact_before, sensordata, t_start)
+                                         if count_touchdowns else None),
         )
         reward, terms = compute_rewards(inputs, cfg.rewards)
         reward[bad] = 0.0

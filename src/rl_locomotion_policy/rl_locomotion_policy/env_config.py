@@ -44,6 +44,14 @@ def push_problem(dr: DomainRandomization, policy_dt: float) -> str | None:
     return None
 
 
+def touchdown_tolerance_problem(tolerance_s: float) -> str | None:
+    """What is wrong with the unscheduled-touchdown tolerance (None: nothing); the environment
+    refuses it (ValueError), the training command line reports it (exit status 2)."""
+    if not 0.0 < tolerance_s < float("inf"):
+        return f"touchdown_tolerance_s must be finite and > 0 s, got {tolerance_s}"
+    return None
+
+
 @dataclass(frozen=True)
 class EnvConfig:
     num_envs: int = 1024

@@ -30,7 +30,14 @@ import torch
 
 from rl_locomotion_policy.contract import contract_for
 from rl_locomotion_policy.env import StepTrackingEnv
-from rl_locomotion_policy.env_config import PLANNER_COMS, PUSH_MODES, DomainRandomization, EnvConfig, push_problem
+from rl_locomotion_policy.env_config import (
+    PLANNER_COMS,
+    PUSH_MODES,
+    DomainRandomization,
+    EnvConfig,
+    push_problem,
+    touchdown_tolerance_problem,
+)
 from rl_locomotion_policy.export import export_onnx, export_torchscript
 from rl_locomotion_policy.rewards import RewardWeights
 from rl_locomotion_policy.train_config import ppo_runner_config
@@ -114,8 +121,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         p.error(problem)
     if not 0.0 <= args.unscheduled_touchdown_weight < float("inf"):
         p.error(f"--unscheduled-touchdown-weight must be finite and >= 0, got {args.unscheduled_touchdown_weight}")
-    if not 0.0 < args.touchdown_tolerance < float("inf"):
-        p.error(f"--touchdown-tolerance must be finite and > 0 s, got {args.touchdown_tolerance}")
+    if problem := touchdown_tolerance_problem(args.touchdown_tolerance):
+        p.error(f"--touchdown-tolerance: {problem}")
     return args
 
 
