@@ -22,6 +22,14 @@
     # step constraints (our addition)
     min_separation: 0.2          # m, horizontal, swing target vs stance foot
     max_step_length: 1.0         # m, horizontal, swing target vs stance foot
+    # integral speed feedback (our addition, speed_feedback.py): eq. 5 plans with |v_hat| + c,
+    # c_dot = gain * clip(|v_hat| - v_along, +/- speed_max_error), |c| <= speed_max_correction;
+    # c restarts when the command moves speed_reset_change from the one it was built for.
+    # 0 gain = the paper's planner. The evaluation reads these values (docs/evaluation.md).
+    speed_integral_gain: 0.5     # 1/s
+    speed_max_error: 0.5         # m/s
+    speed_max_correction: 1.0    # m/s
+    speed_reset_change: 0.1      # m/s
     # terrain (height_map topic)
     use_height_map: true
     foot_radius: 0.08            # m, footprint disc checked for flatness

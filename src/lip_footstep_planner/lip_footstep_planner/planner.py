@@ -22,17 +22,20 @@ Choices where the paper and its code release differ, or where the paper is silen
   which made r_cs blind to where the foot had landed.
 - Our additions: commands slower than min_speed (0.2 m/s, as the code release) step in
   place and keep the last heading; the swing target is kept at least min_separation and
-  at most max_step_length (horizontal distance) from the stance foot.
+  at most max_step_length (horizontal distance) from the stance foot; optionally
+  (speed_feedback.gain > 0, off by default) eq. 5 plans with the commanded speed plus an
+  integral of the speed error (speed_feedback.py).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from lip_footstep_planner import lip
 from lip_footstep_planner.gait import GaitState
+from lip_footstep_planner.speed_feedback import SpeedFeedbackConfig, SpeedIntegrator
 
 OFFSET_TIMINGS = ("step_start", "remaining")
 
@@ -51,6 +54,7 @@ class PlannerConfig:
     max_step_length: float = 1.0  # m, horizontal, swing target vs stance foot
     replan: bool = False
     offset_timing: str = "step_start"
+    speed_feedback: SpeedFeedbackConfig = field(default_factory=SpeedFeedbackConfig)
 
     def __post_init__(self) -> None:
         if self.offset_timing not in OFFSET_TIMINGS:
@@ -77,6 +81,7 @@ class StepPlan:
     final_icp: np.ndarray  # (batch, 2) predicted capture point at the end of the step
     omega: np.ndarray  # (batch,) 1/s
     command_heading: np.ndarray  # (batch,) theta, rad
+    speed_correction: np.ndarray  # (batch,) c added to the planned speed (speed_feedback.py), m/s
 
 
 class FootstepPlanner:
@@ -91,7 +96,9 @@ class FootstepPlanner:
         self.plan = StepPlan(
             targets=np.zeros((batch, 2, 3)), headings=np.zeros((batch, 2)), final_icp=np.zeros((batch, 2)),
             omega=np.full(batch, lip.natural_frequency(config.nominal_com_height)), command_heading=np.zeros(batch),
+            speed_correction=np.zeros(batch),
         )
+        self.speed = SpeedIntegrator(config.speed_feedback, batch)
 
     def reset(self, rows: np.ndarray, feet: np.ndarray, feet_yaw: np.ndarray, heading: np.ndarray) -> None:
         """Restart the given rows (bool mask or indices): targets = current feet, heading kept."""
@@ -99,6 +106,7 @@ class FootstepPlanner:
         self.heading[rows] = heading[rows] if np.ndim(heading) else heading
         self.plan.targets[rows] = feet[rows]
         self.plan.headings[rows] = feet_yaw[rows]
+        self.speed.reset(rows)
 
     def update(
         self,
@@ -119,6 +127,9 @@ class FootstepPlanner:
         cfg = self.config
         cmd = clamp_command(command, cfg.max_speed, cfg.min_speed)
         self.heading = lip.command_heading(cmd, self.heading, cfg.min_speed)
+        clock = gait.step_index * gait.step_duration + gait.time_in_step
+        planned = self.speed.update(cmd, com_vel[:, :2], clock)
+        self.plan.speed_correction = self.speed.correction.copy()
         new_step = gait.step_index != self.step_index
         rows = np.ones(self.batch, bool) if cfg.replan else new_step
         if not rows.any():
@@ -128,13 +139,15 @@ class FootstepPlanner:
         # The support foot is fixed at the start of each step: its measured position then.
         self.support[new_step] = feet[idx, stance][new_step]
         self.step_index = gait.step_index.copy()
-        self._plan_rows(rows, gait, com, com_vel, cmd, ground_height)
+        self._plan_rows(rows, gait, com, com_vel, planned, ground_height)
         return self.plan
 
     def _plan_rows(
-        self, rows: np.ndarray, gait: GaitState, com: np.ndarray, com_vel: np.ndarray, cmd: np.ndarray,
+        self, rows: np.ndarray, gait: GaitState, com: np.ndarray, com_vel: np.ndarray, planned: np.ndarray,
         ground_height: np.ndarray | None,
     ) -> None:
+        """Place the swing foot of `rows`; planned is the command eq. 5 steps for (the user's,
+        or with the speed correction), the heading (self.heading) is the user's."""
         cfg = self.config
         support = self.support[rows]
         if cfg.measured_height:
@@ -146,7 +159,7 @@ class FootstepPlanner:
         xi = lip.capture_point(com[rows, :2], com_vel[rows, :2], omega)
         xi_final = lip.final_capture_point(xi, support[:, :2], omega, remaining)
         offset_time = remaining if cfg.offset_timing == "remaining" else np.full_like(remaining, cfg.step_duration)
-        speed = np.linalg.norm(cmd[rows], axis=-1)
+        speed = np.linalg.norm(planned[rows], axis=-1)
         b_x, b_y = lip.step_offsets(
             lip.step_length(speed, offset_time), lip.step_width(cfg.step_width, offset_time, cfg.step_duration),
             omega, offset_time,

@@ -30,7 +30,7 @@ from std_msgs.msg import Float32MultiArray, Float64MultiArray, MultiArrayDimensi
 
 from humanoid_common import contract
 from humanoid_common.ros_io import Diagnostics, make_publisher, make_subscription, run_node
-from lip_footstep_planner import ros_convert
+from lip_footstep_planner import ros_convert, speed_feedback
 from lip_footstep_planner.command import CommandFilter, CommandLimits
 from lip_footstep_planner.gait import GaitState, gait_state
 from lip_footstep_planner.planner import FootstepPlanner, PlannerConfig, StepPlan
@@ -48,6 +48,7 @@ PARAMETERS: dict[str, Any] = {
     "cmd_timeout": 0.5, "cmd_deceleration": 4.0, "odom_timeout": 0.2, "trigger": "timer", "rate": 100.0,
     "frame_id": contract.FRAME_ODOM, "com_offset": [0.0136, 0.0016, -0.0303],
     "use_height_map": True, "foot_radius": 0.08, "max_height_difference": 0.05, "max_terrain_shift": 0.4,
+    **speed_feedback.PARAMETERS,
 }
 
 
@@ -63,6 +64,7 @@ class PlannerNode(Node):
             max_com_height=p["max_com_height"], min_speed=p["min_speed"], max_speed=p["max_speed"],
             min_separation=p["min_separation"], max_step_length=p["max_step_length"],
             replan=p["replan_mode"] == "every_tick", offset_timing=p["offset_timing"],
+            speed_feedback=speed_feedback.config_from_parameters(p),
         )
         self.terrain_config = TerrainConfig(p["foot_radius"], p["max_height_difference"], p["max_terrain_shift"])
         self.command = CommandFilter(CommandLimits(p["max_speed"], p["reject_speed"], p["cmd_timeout"],

@@ -103,7 +103,8 @@ class StepTrackingEnv:
         self._com_offset = self.com_offset_at_q_ref()
         self.planner = FootstepPlanner(PlannerConfig(step_duration=self.robot.step_duration,
                                                      step_width=self.robot.step_width,
-                                                     replan=config.planner_replan), self.num_envs)
+                                                     replan=config.planner_replan,
+                                                     speed_feedback=config.planner_speed_feedback), self.num_envs)
         names = self.robot.joint_names
         self.hip_indices = np.array([i for i, n in enumerate(names) if "hip_yaw" in n or "hip_abad" in n])
         self._noise = self._noise_vector()

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from humanoid_common.geometry import FALL_MAX_TILT, FALL_MIN_BASE_HEIGHT
+from lip_footstep_planner.speed_feedback import SpeedFeedbackConfig
 from rl_locomotion_policy.rewards import RewardWeights
 
 PLANNER_COMS = ("rigid_offset", "whole_body")  # EnvConfig.planner_com choices
@@ -85,6 +86,9 @@ class EnvConfig:
     # paragraph); True: it re-plans at every policy tick with the remaining dT, as the graph's
     # planner node does (config/lip_footstep_planner.yaml replan_mode every_tick)
     planner_replan: bool = False
+    # the planner's integral speed feedback (lip_footstep_planner.speed_feedback; gain 0 = off,
+    # the paper's planner; the graph's planner node sets it in config/lip_footstep_planner.yaml)
+    planner_speed_feedback: SpeedFeedbackConfig = field(default_factory=SpeedFeedbackConfig)
     action_scale: float = 1.0  # q_des = q_ref + action_scale * a (the paper: q_ref + a)
     action_clip: float = 1.5  # |a| bound, rad of residual
     contact_force_threshold: float = 1.0  # N, a touch sensor above this = contact

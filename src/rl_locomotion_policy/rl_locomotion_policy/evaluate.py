@@ -1,14 +1,15 @@
 """Evaluate an exported step-tracking policy in MuJoCo at 1 kHz (issue 6, item 6); no ROS.
 
     evaluate [--policy PATH] [--out DIR] [--episodes N] [--scenarios NAME ...] [--seed S]
-             [--duration S] [--threads N] [--replan | --step-start]
+             [--duration S] [--threads N] [--replan | --step-start] [--speed-integral-gain K]
 
 Runs every scenario (a fixed world-frame velocity command, or a command whose direction
 changes) as N parallel episodes of StepTrackingEnv (physics 1 ms, no friction/mass
 randomisation, no observation noise, a 0.3 m/s velocity change in a random horizontal
 direction every 5 s, base facing +x at the start; the planner re-plans as the graph's
 planner node is configured to, config/lip_footstep_planner.yaml replan_mode, unless
---replan or --step-start says otherwise), writes summary.json and the figures
+--replan or --step-start says otherwise, and with that file's integral speed feedback
+(speed_* parameters) unless --speed-integral-gain says otherwise), writes summary.json and the figures
 (velocity tracking, contact schedule, footsteps) to DIR and prints a pass/fail table.
 Metric definitions and thresholds: docs/evaluation.md.
 
@@ -36,7 +37,9 @@ import yaml
 
 from humanoid_common.paths import config_file
 from humanoid_common.robot import RobotConfig, load_robot_config
+from lip_footstep_planner import speed_feedback
 from lip_footstep_planner.planner import PlannerConfig, clamp_command
+from lip_footstep_planner.speed_feedback import SpeedFeedbackConfig
 from rl_locomotion_policy import eval_metrics as m
 from rl_locomotion_policy.contract import PolicyContractError
 from rl_locomotion_policy.env import StepTrackingEnv
@@ -92,16 +95,18 @@ SCENARIO_NAMES = tuple(s.name for s in SCENARIOS)
 
 
 def evaluation_env_config(episodes: int, duration_s: float, seed: int, threads: int = 2,
-                          replan: bool = False) -> EnvConfig:
+                          replan: bool = False, speed: SpeedFeedbackConfig | None = None) -> EnvConfig:
     """The evaluation environment: 1 kHz physics, nominal model, pushes that add 0.3 m/s in a
     random horizontal direction every 5 s, no observation noise, commands never resampled,
     base yaw 0 at the start, no time-out within the episode. replan: the planner re-plans
-    every policy tick (as the graph's planner node) instead of at each step start."""
+    every policy tick (as the graph's planner node) instead of at each step start; speed: the
+    planner's integral speed feedback (None: off)."""
     dr = DomainRandomization(friction=(1.0, 1.0), torso_mass_delta=(0.0, 0.0), push_interval_s=5.0,
                              push_velocity=0.3, push_mode="add", model_variants=1, obs_noise=())
     return replace(EnvConfig(), num_envs=episodes, physics_dt=0.001, episode_length_s=duration_s + 1.0,
                    command_resample_s=1e9, zero_command_fraction=0.0, init_yaw_range=0.0, seed=seed,
-                   nthread=threads, randomization=dr, planner_replan=replan)
+                   nthread=threads, randomization=dr, planner_replan=replan,
+                   planner_speed_feedback=speed or SpeedFeedbackConfig())
 
 
 @dataclass
@@ -131,9 +136,10 @@ class Trace:
 
 
 def run_scenario(policy: LoadedPolicy, scenario: Scenario, episodes: int, duration_s: float, seed: int,
-                 robot: RobotConfig, threads: int = 2, replan: bool = False) -> Trace:
+                 robot: RobotConfig, threads: int = 2, replan: bool = False,
+                 speed: SpeedFeedbackConfig | None = None) -> Trace:
     """Roll the policy out for `episodes` parallel episodes of duration_s (s)."""
-    cfg = evaluation_env_config(episodes, duration_s, seed, threads, replan)
+    cfg = evaluation_env_config(episodes, duration_s, seed, threads, replan, speed)
     env = StepTrackingEnv(cfg, robot)
     try:
         steps = round(duration_s / cfg.policy_dt)
@@ -325,12 +331,22 @@ def format_table(scenarios: dict) -> str:
     return "\n".join(lines)
 
 
+def graph_planner_parameters(path: Path | None = None) -> dict:
+    """The graph's planner node parameters (default config/lip_footstep_planner.yaml)."""
+    path = path or config_file("lip_footstep_planner.yaml")
+    return dict((yaml.safe_load(path.read_text()) or {}).get("/**", {}).get("ros__parameters", {}))
+
+
+def graph_planner_speed_feedback(path: Path | None = None) -> SpeedFeedbackConfig:
+    """The graph's planner node's integral speed feedback (the node's defaults, off, for
+    parameters its file does not set); ValueError naming a bad value."""
+    return speed_feedback.config_from_parameters(graph_planner_parameters(path))
+
+
 def graph_planner_replans(path: Path | None = None) -> bool:
     """Whether the graph's planner node re-plans every tick: replan_mode of its parameter file
     (default config/lip_footstep_planner.yaml; the node's default is every_tick)."""
-    path = path or config_file("lip_footstep_planner.yaml")
-    params = (yaml.safe_load(path.read_text()) or {}).get("/**", {}).get("ros__parameters", {})
-    mode = params.get("replan_mode", "every_tick")
+    mode = graph_planner_parameters(path).get("replan_mode", "every_tick")
     if mode not in ("every_tick", "step_start"):
         raise ValueError(f"{path}: replan_mode {mode!r} is neither every_tick nor step_start")
     return bool(mode == "every_tick")
@@ -352,6 +368,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                            "configures the graph's planner node, every_tick there)")
     mode.add_argument("--step-start", dest="replan", action="store_const", const=False,
                       help="the planner plans at each step's start only (the paper's training)")
+    p.add_argument("--speed-integral-gain", type=float, default=None, metavar="K",
+                   help="the planner's integral speed feedback gain, 1/s (0: off, the paper's planner; "
+                        "default: speed_integral_gain of config/lip_footstep_planner.yaml)")
     return p.parse_args(argv)
 
 
@@ -372,16 +391,20 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     try:
         replan = graph_planner_replans() if args.replan is None else args.replan
+        speed = graph_planner_speed_feedback()
+        if args.speed_integral_gain is not None:
+            speed = replace(speed, gain=args.speed_integral_gain)
     except (OSError, ValueError, AttributeError, yaml.YAMLError) as err:
-        print(f"evaluate: cannot read the planner's replan_mode ({err}); pass --replan or --step-start",
-              file=sys.stderr)
+        print(f"evaluate: cannot read the planner's settings ({err}); pass --replan or --step-start and "
+              "--speed-integral-gain K (K >= 0)", file=sys.stderr)
         return 1
     torch.set_num_threads(1)
     out = args.out or Path("docs/evaluation") / args.policy.resolve().parent.name
     out.mkdir(parents=True, exist_ok=True)
     th = Thresholds()
     by_name = {s.name: s for s in SCENARIOS}
-    settings = {**asdict(evaluation_env_config(args.episodes, args.duration, args.seed, args.threads, replan)),
+    settings = {**asdict(evaluation_env_config(args.episodes, args.duration, args.seed, args.threads, replan,
+                                               speed)),
                 "duration_s": args.duration, "policy_training_commit": policy.contract.training_commit}
     summary = Summary(str(args.policy), settings, asdict(th))
     traces = {}
@@ -389,7 +412,7 @@ def main(argv: list[str] | None = None) -> int:
         start = time.time()
         seed = args.seed + SCENARIO_NAMES.index(name)  # per scenario, independent of the selection
         trace = run_scenario(policy, by_name[name], args.episodes, args.duration, seed, robot, args.threads,
-                             replan)
+                             replan, speed)
         traces[name] = trace
         summary.scenarios[name] = scenario_metrics(trace, th)
         print(f"evaluate: {name}: {time.time() - start:.1f} s", file=sys.stderr)

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from lip_footstep_planner.speed_feedback import SpeedFeedbackConfig
 from rl_locomotion_policy.contract import contract_for
 from rl_locomotion_policy.env import StepTrackingEnv
 from rl_locomotion_policy.env_config import (
@@ -100,6 +101,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                    help="the CoM the planner reads: base + offset (as the graph) or the true whole-body CoM")
     p.add_argument("--replan", action="store_true",
                    help="the planner re-plans every policy tick, as the graph's planner node (paper: step start)")
+    p.add_argument("--speed-integral-gain", type=float, default=0.0, metavar="K",
+                   help="the planner's integral speed feedback gain, 1/s (lip_footstep_planner.speed_feedback; "
+                        "0: off, the paper's planner; the graph's planner uses 0.5)")
     p.add_argument("--mirror-loss", type=float, default=0.0,
                    help="coefficient of a left-right mirror loss on the actor (0: off; not in the paper)")
     p.add_argument("--push-mode", choices=PUSH_MODES, default=DomainRandomization.push_mode,
@@ -123,6 +127,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         p.error(f"--unscheduled-touchdown-weight must be finite and >= 0, got {args.unscheduled_touchdown_weight}")
     if problem := touchdown_tolerance_problem(args.touchdown_tolerance):
         p.error(f"--touchdown-tolerance: {problem}")
+    if not 0.0 <= args.speed_integral_gain < float("inf"):
+        p.error(f"--speed-integral-gain must be finite and >= 0, got {args.speed_integral_gain}")
     return args
 
 
@@ -142,6 +148,7 @@ def env_config_from(args: argparse.Namespace) -> EnvConfig:
                    zero_command_fraction=args.zero_command_fraction, planner_replan=args.replan,
                    fast_command_fraction=args.fast_command_fraction, fast_command_min=args.fast_command_min,
                    touchdown_tolerance_s=args.touchdown_tolerance,
+                   planner_speed_feedback=SpeedFeedbackConfig(gain=args.speed_integral_gain),
                    rewards=replace(RewardWeights(), unscheduled_touchdowns=args.unscheduled_touchdown_weight),
                    randomization=pushes)
 
