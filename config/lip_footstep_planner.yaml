@@ -28,7 +28,7 @@
     # 0 gain = the paper's planner. The evaluation reads these values (docs/evaluation.md).
     speed_integral_gain: 0.5     # 1/s
     speed_max_error: 0.5         # m/s
-    speed_max_correction: 1.0    # m/s
+    speed_max_correction: 0.7    # m/s
     speed_reset_change: 0.1      # m/s
     # terrain (height_map topic)
     use_height_map: true

@@ -11,12 +11,13 @@ from lip_footstep_planner.planner import FootstepPlanner, PlannerConfig
 
 def simulate_lip(
     command: np.ndarray, steps: int, config: PlannerConfig | None = None, z0: float = 0.588, dt: float = 0.01,
-    command_after: np.ndarray | None = None, switch_step: int = 10**9,
+    command_after: np.ndarray | None = None, switch_step: int = 10**9, placement_bias: float = 0.0,
 ) -> dict[str, np.ndarray]:
     """Walk a LIP (eq. 1, exact integration) for `steps` steps; return per-step records.
 
-    Returns the CoM, CoM velocity and support foot at each foot switch, and the mean
-    velocity of each step.
+    placement_bias (m): every foot lands this far from its target along the command (a
+    walker that oversteps, as a policy may). Returns the CoM, CoM velocity and support foot
+    at each foot switch, the mean velocity of each step and the planner's speed correction.
     """
     config = config or PlannerConfig(measured_height=False, nominal_com_height=z0)
     planner = FootstepPlanner(config, batch=1)
@@ -25,7 +26,8 @@ def simulate_lip(
     vel = np.zeros((1, 3))
     feet = np.array([[[0.0, -0.15, 0.0], [0.0, 0.15, 0.0]]])
     per_step = round(config.step_duration / dt)
-    records: dict[str, list] = {"com": [], "vel": [], "support": [], "mean_vel": [], "targets": [], "feet": []}
+    records: dict[str, list] = {"com": [], "vel": [], "support": [], "mean_vel": [], "targets": [], "feet": [],
+                                "correction": []}
     for k in range(steps):
         cmd = command if k < switch_step or command_after is None else command_after
         start = com[0, :2].copy()
@@ -40,7 +42,10 @@ def simulate_lip(
             com[0, :2] = support + rel * c + vel[0, :2] * s / omega
             vel[0, :2] = rel * omega * s + vel[0, :2] * c
         swing = gait.swing_foot[0]
+        direction = cmd / max(float(np.linalg.norm(cmd)), 1e-12)
         feet[0, swing] = plan.targets[0, swing]  # instantaneous foot switch onto the target
+        feet[0, swing, :2] += placement_bias * direction
+        records["correction"].append(float(plan.speed_correction[0]))
         records["targets"].append(plan.targets[0].copy())
         records["feet"].append(feet[0].copy())
         records["com"].append(com[0].copy())

@@ -210,3 +210,9 @@ def test_a_bad_parameter_stops_the_node_at_start_up(start_node: Any) -> None:
     node = start_node("lip_footstep_planner", "footstep_planner", ros_args=["-p", "trigger:=sometimes"])
     node.proc.wait(timeout=20.0)
     assert node.proc.returncode != 0 and "trigger 'sometimes'" in node.log()
+
+
+def test_a_bad_speed_feedback_parameter_stops_the_node_at_start_up(start_node: Any) -> None:
+    node = start_node("lip_footstep_planner", "footstep_planner", ros_args=["-p", "speed_integral_gain:=-0.5"])
+    node.proc.wait(timeout=20.0)
+    assert node.proc.returncode != 0 and "speed_integral_gain must be finite and >= 0" in node.log()

@@ -22,6 +22,7 @@ from rl_locomotion_policy.evaluate import (
     Thresholds,
     evaluation_env_config,
     graph_planner_replans,
+    graph_planner_speed_feedback,
     main,
     run_scenario,
     scenario_metrics,
@@ -273,6 +274,20 @@ def test_the_evaluation_plans_as_the_graph_planner_is_configured(tmp_path: Path)
         graph_planner_replans(params)
 
 
+def test_the_evaluation_uses_the_graph_planners_speed_feedback(tmp_path: Path,
+                                                              capsys: pytest.CaptureFixture[str]) -> None:
+    committed = graph_planner_speed_feedback()  # config/lip_footstep_planner.yaml
+    assert (committed.gain, committed.max_correction) == (0.5, 0.7)
+    params = tmp_path / "planner.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    replan_mode: every_tick\n")
+    assert graph_planner_speed_feedback(params).gain == 0.0  # the node's default: off
+    params.write_text("/**:\n  ros__parameters:\n    speed_integral_gain: -2.0\n")
+    with pytest.raises(ValueError, match="speed_integral_gain must be finite and >= 0"):
+        graph_planner_speed_feedback(params)
+    assert main(["--speed-integral-gain", "-1", "--out", str(tmp_path)]) == 1
+    assert "speed_integral_gain must be finite and >= 0" in capsys.readouterr().err
+
+
 def test_missing_policy_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["--policy", str(tmp_path / "nope.pt"), "--out", str(tmp_path)]) == 2
     assert "policy file not found" in capsys.readouterr().err
@@ -291,10 +306,34 @@ def test_committed_policy_stands_and_walks() -> None:
     stand = next(s for s in SCENARIOS if s.name == "forward_0.0")
     torch.set_num_threads(1)
     replan = graph_planner_replans()  # the planner as the graph runs it, as evaluate's default
-    walk = run_scenario(policy, forward, episodes=2, duration_s=3.0, seed=0, robot=ROBOT, threads=1, replan=replan)
+    speed = graph_planner_speed_feedback()
+    walk = run_scenario(policy, forward, episodes=2, duration_s=3.0, seed=0, robot=ROBOT, threads=1, replan=replan,
+                        speed=speed)
     assert np.all(~np.isfinite(walk.fall_s)), f"fell at {walk.fall_s} s"
     assert np.all(walk.base_xy[:, -1, 0] - walk.base_xy[:, 0, 0] > 0.5)
     # one touchdown per step at 0.5 m/s (2-3 s: about 3 steps a foot, so 0.6-1.4 is clean)
     assert 0.6 <= scenario_metrics(walk, Thresholds())["touchdowns_per_step"] <= 1.4
-    still = run_scenario(policy, stand, episodes=2, duration_s=3.0, seed=0, robot=ROBOT, threads=1, replan=replan)
+    still = run_scenario(policy, stand, episodes=2, duration_s=3.0, seed=0, robot=ROBOT, threads=1, replan=replan,
+                         speed=speed)
     assert scenario_metrics(still, Thresholds())["survival"] == 1.0
+
+
+@pytest.mark.skipif(not COMMITTED_POLICY.is_file(), reason=f"no committed policy at {COMMITTED_POLICY} yet")
+def test_the_speed_feedback_brings_the_committed_policy_up_to_a_fast_command() -> None:
+    """At 1.5 m/s the committed policy walks ~1.26 m/s on the paper's planner (docs/training.md);
+    the graph planner's feedback adds speed to the plan until it walks the command."""
+    from rl_locomotion_policy.export import load_policy
+
+    policy = load_policy(COMMITTED_POLICY, ROBOT)
+    fast = next(s for s in SCENARIOS if s.name == "forward_1.5")
+    torch.set_num_threads(1)
+    speeds, corrections = {}, {}
+    for name, speed in (("off", None), ("on", graph_planner_speed_feedback())):
+        trace = run_scenario(policy, fast, episodes=2, duration_s=8.0, seed=0, robot=ROBOT, threads=1, replan=True,
+                             speed=speed)
+        assert np.all(~np.isfinite(trace.fall_s)), (name, trace.fall_s)
+        speeds[name] = float(trace.base_vel[:, 500:, 0].mean())  # 5-8 s
+        corrections[name] = float(np.median(trace.speed_correction[:, 500:]))
+    assert speeds["off"] < 1.35 and corrections["off"] == 0.0
+    assert abs(speeds["on"] - 1.5) < 0.1, speeds
+    assert 0.2 < corrections["on"] <= 0.7

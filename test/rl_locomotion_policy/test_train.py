@@ -42,12 +42,18 @@ def test_reward_options_reach_the_environment_and_default_to_the_paper() -> None
     assert cfg.rewards.contact_schedule == 9.0  # the other weights stay the paper's
 
 
+def test_the_planner_speed_feedback_is_off_unless_asked_for() -> None:
+    assert env_config_from(parse_args([])).planner_speed_feedback.gain == 0.0  # the paper's planner
+    assert env_config_from(parse_args(["--speed-integral-gain", "0.5"])).planner_speed_feedback.gain == 0.5
+
+
 @pytest.mark.parametrize(("flag", "value"), [("--unscheduled-touchdown-weight", "-0.5"),
                                             ("--unscheduled-touchdown-weight", "nan"),
                                             ("--unscheduled-touchdown-weight", "inf"),
-                                            ("--touchdown-tolerance", "0"), ("--touchdown-tolerance", "nan")])
-def test_bad_unscheduled_touchdown_settings_are_refused(flag: str, value: str,
-                                                        capsys: pytest.CaptureFixture[str]) -> None:
+                                            ("--touchdown-tolerance", "0"), ("--touchdown-tolerance", "nan"),
+                                            ("--speed-integral-gain", "-1"), ("--speed-integral-gain", "nan")])
+def test_bad_reward_and_planner_settings_are_refused(flag: str, value: str,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exc:
         parse_args([flag, value])
     assert exc.value.code == 2

@@ -132,6 +132,7 @@ class Trace:
     feet_xy: np.ndarray  # (E, T, 2, 2) m
     fall_s: np.ndarray  # (E,) time of the first termination, inf if none
     step_width: float  # w_hat, m
+    speed_correction: np.ndarray  # (E, S) m/s, c the planner adds to the planned speed (speed_feedback)
     turn_s: float | None = None
 
 
@@ -149,7 +150,7 @@ def run_scenario(policy: LoadedPolicy, scenario: Scenario, episodes: int, durati
         env.set_commands(cmd0, restart_plan=True)
         turn_step = None if scenario.turn_command is None else round(scenario.turn_fraction * steps)
         base_xy, base_vel, com_xy, com_vel = (np.zeros((e, steps + 1, 2)) for _ in range(4))
-        yaw, omega, heading = (np.zeros((e, steps + 1)) for _ in range(3))
+        yaw, omega, heading, correction = (np.zeros((e, steps + 1)) for _ in range(4))
         command = np.zeros((e, steps + 1, 2))
         targets = np.zeros((e, steps + 1, 2, 2))
         contact = np.zeros((e, steps * sub, 2), bool)
@@ -162,6 +163,7 @@ def run_scenario(policy: LoadedPolicy, scenario: Scenario, episodes: int, durati
             com, vel = env.planner_com(s)  # the CoM the planner reads
             com_xy[:, j], com_vel[:, j], yaw[:, j] = com[:, :2], vel[:, :2], yaw_of(s.base_quat)
             omega[:, j], heading[:, j] = env.planner.plan.omega, env.planner.plan.command_heading
+            correction[:, j] = env.planner.plan.speed_correction
             command[:, j], targets[:, j] = env.command, env.planner.plan.targets[:, :, :2]
 
         record(0)
@@ -184,7 +186,7 @@ def run_scenario(policy: LoadedPolicy, scenario: Scenario, episodes: int, durati
         env.close()
     return Trace(scenario, cfg.policy_dt, cfg.physics_dt, robot.step_duration, duration_s, base_xy, base_vel,
                  com_xy, com_vel, omega, heading, yaw, command, targets, contact, feet, fall, robot.step_width,
-                 None if turn_step is None else turn_step * cfg.policy_dt)
+                 correction, None if turn_step is None else turn_step * cfg.policy_dt)
 
 
 def _num(x: float) -> float | None:
@@ -224,6 +226,15 @@ def _capture_offset_report(trace: Trace, offsets: np.ndarray) -> dict:
     }
 
 
+def _median_speed_correction(trace: Trace, th: Thresholds) -> float:
+    """m/s: median over the policy ticks after settling (before any fall) of the planner's
+    speed correction c (0 with the feedback off)."""
+    start = round(th.settle_s / trace.dt_policy)
+    values = [trace.speed_correction[ep, start:round(min(f, trace.duration_s) / trace.dt_policy)]
+              for ep, f in enumerate(trace.fall_s)]
+    return m.median_or_nan(np.concatenate(values))
+
+
 def scenario_metrics(trace: Trace, th: Thresholds) -> dict:
     """Metrics (a)-(e) of one scenario and its pass flags (see docs/evaluation.md)."""
     sc = trace.scenario
@@ -251,6 +262,7 @@ def scenario_metrics(trace: Trace, th: Thresholds) -> dict:
         "touchdown_error_median": _num(m.median_or_nan(td)), "touchdowns": len(td),
         "timing_error_median": _num(m.median_or_nan(timing)), "contact_events": len(timing),
         "touchdowns_per_step": _num(touchdowns / scheduled_steps if scheduled_steps else float("nan")),
+        "speed_correction_median": _num(_median_speed_correction(trace, th)),
     }
     if sc.turn_command is None:
         out.update(_capture_offset_report(trace, _capture_offsets(trace, th)))
@@ -295,6 +307,9 @@ DEFINITIONS = {
                                "heading, across towards the swing side), m; capture_offset_lip_m: the same "
                                "for a LIP walking the commanded gait, (b_x, b_y) of eq. 9; the planner "
                                "moves the target target_gain = e^(omega T_s) times their difference (eq. 7)",
+    "speed_correction_median": "median after 2 s (to the fall/end) of the speed c the planner adds to the "
+                               "commanded speed in eq. 5 (integral speed feedback, lip_footstep_planner."
+                               "speed_feedback; settings.planner_speed_feedback; 0 when off), m/s",
     "heading_follow_share": "share of episodes whose yaw is within 0.3 rad of atan2(new command) for 1 s "
                             "starting at most 3 s after the change, without a fall",
 }
@@ -391,9 +406,10 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     try:
         replan = graph_planner_replans() if args.replan is None else args.replan
-        speed = graph_planner_speed_feedback()
+        planner = graph_planner_parameters()
         if args.speed_integral_gain is not None:
-            speed = replace(speed, gain=args.speed_integral_gain)
+            planner["speed_integral_gain"] = args.speed_integral_gain
+        speed = speed_feedback.config_from_parameters(planner)
     except (OSError, ValueError, AttributeError, yaml.YAMLError) as err:
         print(f"evaluate: cannot read the planner's settings ({err}); pass --replan or --step-start and "
               "--speed-integral-gain K (K >= 0)", file=sys.stderr)
