@@ -20,7 +20,8 @@ from lip_footstep_planner.speed_feedback import (
     speed_along_command,
 )
 
-ON = SpeedFeedbackConfig(gain=0.5, max_error=0.5, max_correction=0.7, reset_change=0.1)
+ON = SpeedFeedbackConfig(gain=0.5, max_error=0.5, max_correction=0.7, reset_change=0.1, settle_time=1.0)
+AT_ONCE = SpeedFeedbackConfig(gain=0.5, settle_time=0.0)
 
 
 def test_speed_along_the_command() -> None:
@@ -50,12 +51,15 @@ def _run(integrator: SpeedIntegrator, command: np.ndarray, vel: np.ndarray, time
     return out
 
 
-def test_a_constant_error_integrates_to_gain_times_error_times_time() -> None:
+def test_a_constant_error_integrates_from_the_settling_time_on() -> None:
     integ = SpeedIntegrator(ON, 1)
     command, vel = np.array([[1.0, 0.0]]), np.array([[0.8, 0.05]])
     out = _run(integ, command, vel, np.arange(101) * 0.01)  # the first update only starts the clock
-    assert integ.correction[0] == pytest.approx(0.5 * 0.2 * 1.0)
-    np.testing.assert_allclose(out, [[1.1, 0.0]])
+    assert integ.correction[0] == 0.0  # held 1.0 s: not yet
+    np.testing.assert_allclose(out, command)
+    out = _run(integ, command, vel, 1.0 + np.arange(1, 151) * 0.01)
+    assert integ.correction[0] == pytest.approx(0.5 * 0.2 * 1.5)
+    np.testing.assert_allclose(out, [[1.15, 0.0]])
 
 
 def test_gain_zero_is_the_papers_planner() -> None:
@@ -66,7 +70,7 @@ def test_gain_zero_is_the_papers_planner() -> None:
 
 
 def test_a_new_command_a_stop_a_clock_jump_and_nan_velocity_restart_it() -> None:
-    integ = SpeedIntegrator(ON, 1)
+    integ = SpeedIntegrator(AT_ONCE, 1)
     slow = np.array([[0.8, 0.0]])
     times = iter(np.arange(1000) * 0.01)
 
@@ -101,7 +105,7 @@ def test_the_correction_moves_the_target_by_eq9s_offset_of_the_added_speed() -> 
     target moves that far back along the command, and nowhere else."""
     z0, period = 0.58, 0.35
     targets = {}
-    for name, feedback in (("off", SpeedFeedbackConfig()), ("on", ON)):
+    for name, feedback in (("off", SpeedFeedbackConfig()), ("on", AT_ONCE)):
         planner = FootstepPlanner(PlannerConfig(measured_height=False, nominal_com_height=z0, replan=True,
                                                 speed_feedback=feedback), 1)
         com, vel = np.array([[0.0, 0.0, z0]]), np.array([[0.8, 0.0, 0.0]])
@@ -150,5 +154,16 @@ def test_parameters_map_onto_the_config_and_default_to_off() -> None:
     assert config_from_parameters({}) == SpeedFeedbackConfig()
     assert SpeedFeedbackConfig().gain == 0.0
     got = config_from_parameters({"speed_integral_gain": 0.5, "speed_max_error": 0.5, "speed_max_correction": 0.7,
-                                  "speed_reset_change": 0.1})
+                                  "speed_reset_change": 0.1, "speed_settle_time": 1.0})
     assert got == ON
+
+
+def test_a_new_command_waits_the_settling_time_again() -> None:
+    integ = SpeedIntegrator(ON, 1)
+    slow = np.array([[0.8, 0.0]])
+    _run(integ, np.array([[1.0, 0.0]]), slow, np.arange(201) * 0.01)
+    assert integ.correction[0] == pytest.approx(0.5 * 0.2 * 1.0)
+    _run(integ, np.array([[1.3, 0.0]]), slow, 2.0 + np.arange(1, 100) * 0.01)  # 0.99 s of the new command
+    assert integ.correction[0] == 0.0
+    _run(integ, np.array([[1.3, 0.0]]), slow, 2.99 + np.arange(1, 11) * 0.01)
+    assert integ.correction[0] == pytest.approx(0.5 * 0.5 * 0.09)

@@ -9,10 +9,14 @@ the speed it plans with (the |v_hat| of eq. 5): s_d = (|v_hat| + c) dT with
     c_dot = k_i * clip(|v_hat| - v_along, -e_max, e_max),   |c| <= c_max,
 
 v_along the CoM velocity along the command. The correction changes only where steps go;
-the heading (eq. 11) and the policy's command input stay the user's. It restarts at zero
-when the command stops (below min_speed) or moves more than a set amount away from the
-command it was accumulated for (a new command is a new operating point: a 180 degree turn
-would otherwise wind it up with the whole reversal), and when the clock jumps.
+the heading (eq. 11) and the policy's command input stay the user's. It corrects the
+steady state of a steady command: it restarts at zero when the command stops (below
+min_speed) or moves more than a set amount away from the command it was accumulated for
+(a new command is a new operating point: a 180 degree turn would otherwise wind it up with
+the whole reversal), and when the clock jumps; and it integrates only once the command has
+been held for a settling time, since the policy takes seconds to speed up from a stand and
+an integral wound up meanwhile overshoots (0.75 m/s at a 0.5 m/s command in the walk demo
+with no settling time).
 
 Pure numpy, batched over a leading dimension like lip.py.
 """
@@ -27,23 +31,25 @@ import numpy as np
 MAX_TICK = 0.1  # s: a longer gap between updates (stalled inputs) restarts the integral
 
 # the planner node's parameters (config/lip_footstep_planner.yaml) -> SpeedFeedbackConfig fields;
-# the defaults are the node's (feedback off), which the evaluation also reads
+# the defaults are the node's and SpeedFeedbackConfig's (gain 0: off; the evaluation reads the file)
 PARAMETERS: dict[str, float] = {
-    "speed_integral_gain": 0.0, "speed_max_error": 0.5, "speed_max_correction": 1.0, "speed_reset_change": 0.1,
+    "speed_integral_gain": 0.0, "speed_max_error": 0.5, "speed_max_correction": 0.7, "speed_reset_change": 0.1,
+    "speed_settle_time": 1.0,
 }
 FIELDS = {"speed_integral_gain": "gain", "speed_max_error": "max_error", "speed_max_correction": "max_correction",
-          "speed_reset_change": "reset_change"}
+          "speed_reset_change": "reset_change", "speed_settle_time": "settle_time"}
 
 
 @dataclass(frozen=True)
 class SpeedFeedbackConfig:
     gain: float = 0.0  # k_i, 1/s; 0 = off (the paper's planner)
     max_error: float = 0.5  # e_max, m/s: a push or a fall winds the integral no faster than this
-    max_correction: float = 1.0  # c_max, m/s
+    max_correction: float = 0.7  # c_max, m/s
     reset_change: float = 0.1  # m/s: a command this far from the one accumulated for restarts it
+    settle_time: float = 1.0  # s a command is held before its error is integrated
 
     def __post_init__(self) -> None:
-        for name in ("gain", "max_error", "max_correction", "reset_change"):
+        for name in ("gain", "max_error", "max_correction", "reset_change", "settle_time"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0.0):
                 raise ValueError(f"speed feedback {name} must be finite and >= 0, got {value}")
@@ -93,6 +99,7 @@ class SpeedIntegrator:
         self.config = config
         self.correction = np.zeros(batch)
         self.reference = np.zeros((batch, 2))  # the command c was accumulated for
+        self.held = np.zeros(batch)  # s since the reference was set
         self.last_time = np.full(batch, np.nan)  # gait clock of the last update, s
 
     def reset(self, rows: np.ndarray) -> None:
@@ -112,7 +119,10 @@ class SpeedIntegrator:
             | (np.linalg.norm(command, axis=-1) == 0.0)
             | (np.linalg.norm(command - self.reference, axis=-1) > self.config.reset_change)
         )
-        stepped = integrate_correction(self.correction, command, com_vel, np.where(restart, 0.0, dt), self.config)
+        dt = np.where(restart, 0.0, dt)
+        self.held = np.where(restart, 0.0, self.held + dt)
+        settled = self.held > self.config.settle_time
+        stepped = integrate_correction(self.correction, command, com_vel, np.where(settled, dt, 0.0), self.config)
         self.correction = np.where(restart, 0.0, stepped)
         self.reference = np.where(restart[:, None], command, self.reference)
         self.last_time = np.asarray(time, dtype=float).copy()
