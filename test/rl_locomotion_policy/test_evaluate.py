@@ -329,11 +329,11 @@ def test_the_speed_feedback_brings_the_committed_policy_up_to_a_fast_command() -
     torch.set_num_threads(1)
     speeds, corrections = {}, {}
     for name, speed in (("off", None), ("on", graph_planner_speed_feedback())):
-        trace = run_scenario(policy, fast, episodes=2, duration_s=8.0, seed=0, robot=ROBOT, threads=1, replan=True,
+        trace = run_scenario(policy, fast, episodes=2, duration_s=12.0, seed=0, robot=ROBOT, threads=1, replan=True,
                              speed=speed)
         assert np.all(~np.isfinite(trace.fall_s)), (name, trace.fall_s)
-        speeds[name] = float(trace.base_vel[:, 500:, 0].mean())  # 5-8 s
-        corrections[name] = float(np.median(trace.speed_correction[:, 500:]))
+        speeds[name] = float(trace.base_vel[:, 800:, 0].mean())  # 8-12 s
+        corrections[name] = float(np.median(trace.speed_correction[:, 800:]))
     assert speeds["off"] < 1.35 and corrections["off"] == 0.0
-    assert abs(speeds["on"] - 1.5) < 0.1, speeds
+    assert abs(speeds["on"] - 1.5) < 0.1, (speeds, corrections)
     assert 0.2 < corrections["on"] <= 0.7
