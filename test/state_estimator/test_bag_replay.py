@@ -39,11 +39,17 @@ REPLAYED = ("imu/data", "joint_states", "gait_phase")
 # (inputs.ImuJointPairing, the node's subscription order). Before the pairing waited on the
 # wall clock, a replayed /clock served between an IMU sample and its joint sample released
 # the IMU sample with the previous joint sample (0.013 m/s in one run of six, traced offline;
-# two CI runs failed at 0.044 m/s and 10 mm, their bags not kept).
+# two CI runs failed at 0.044 m/s and 10 mm, their bags not kept). The wait itself was the
+# last such mechanism: joint_wait (5 ms of wall time by default, for hardware latency) is
+# exceeded on a loaded machine, live or in the replay, and the IMU sample then goes with the
+# previous joint sample (a CI run in session 11 failed at 0.0224 m/s). The simulator
+# publishes both samples of every period, so the recording and the replay here wait up to
+# JOINT_WAIT for it: the pairing is then the stamp's, however the processes are scheduled.
 # Velocities are compared as they are, positions as displacements from the first compared
 # sample (x, y are unobservable, so an early difference would stay).
 SETTLE_S = 1.0  # s of bag time after the replayed filter's first sample
 REPLAY_IMU_TIMEOUT = 0.5  # s, see below
+JOINT_WAIT = 0.1  # s of wall time, recording and replay (see above)
 POSITION_TOLERANCE = 0.004  # m
 VELOCITY_TOLERANCE = 0.02  # m/s
 
@@ -71,7 +77,8 @@ def test_replayed_sensor_bag_reproduces_the_recorded_odometry(tmp_path: Path, st
     from humanoid_common import walk_demo
 
     out = tmp_path / "run"
-    args = walk_demo.parse_args(["--out", str(out), "--segments", "1:0,2:0.4", "--set", f"policy.policy_path={POLICY}"])
+    args = walk_demo.parse_args(["--out", str(out), "--segments", "1:0,2:0.4", "--set", f"policy.policy_path={POLICY}",
+                                 "--set", f"state_estimator.joint_wait={JOINT_WAIT}"])
     outcome, _ = walk_demo.run(args, next_domain_id())
     assert outcome.code in (walk_demo.EXIT_OK, walk_demo.EXIT_FELL), outcome.summary
     recorded = _odom_rows(_recorded_odometry(out / "bag"))
@@ -83,7 +90,8 @@ def test_replayed_sensor_bag_reproduces_the_recorded_odometry(tmp_path: Path, st
     # stamped 10 ms apart, and the live watchdog (50 ms of node clock) would restart the
     # filter. The filter itself integrates header stamps; only the watchdog is relaxed.
     estimator = start_node(node.package, node.executable,
-                           args=[*node.ros_args(use_sim_time=True), "-p", f"imu_timeout:={REPLAY_IMU_TIMEOUT}"])
+                           args=[*node.ros_args(use_sim_time=True), "-p", f"imu_timeout:={REPLAY_IMU_TIMEOUT}",
+                                 "-p", f"joint_wait:={JOINT_WAIT}"])
     replayed: list[Odometry] = []
     odom = probe.node.create_subscription(Odometry, "odom", replayed.append,
                                           QoSProfile(depth=5000, reliability=ReliabilityPolicy.BEST_EFFORT))
