@@ -13,7 +13,8 @@ the heading (eq. 11) and the policy's command input stay the user's. It corrects
 steady state of a steady command: it restarts at zero when the command stops (below
 min_speed) or moves more than a set amount away from the command it was accumulated for
 (a new command is a new operating point: a 180 degree turn would otherwise wind it up with
-the whole reversal), and when the clock jumps; and it integrates only once the command has
+the whole reversal), when the clock jumps back or stalls (MAX_TICK) and on a non-finite
+velocity; and it integrates only once the command has
 been held for a settling time, since the policy takes seconds to speed up from a stand and
 an integral wound up meanwhile overshoots (0.75 m/s at a 0.5 m/s command in the walk demo
 with no settling time).
