@@ -27,11 +27,11 @@
     # c restarts when the command moves speed_reset_change from the one it was built for and
     # integrates once that command has been held speed_settle_time.
     # 0 gain = the paper's planner. The evaluation reads these values (docs/evaluation.md).
-    speed_integral_gain: 0.5     # 1/s
+    speed_integral_gain: 1.0     # 1/s
     speed_max_error: 0.5         # m/s
     speed_max_correction: 0.7    # m/s
     speed_reset_change: 0.1      # m/s
-    speed_settle_time: 1.0       # s
+    speed_settle_time: 2.0       # s
     # terrain (height_map topic)
     use_height_map: true
     foot_radius: 0.08            # m, footprint disc checked for flatness

@@ -277,7 +277,7 @@ def test_the_evaluation_plans_as_the_graph_planner_is_configured(tmp_path: Path)
 def test_the_evaluation_uses_the_graph_planners_speed_feedback(tmp_path: Path,
                                                               capsys: pytest.CaptureFixture[str]) -> None:
     committed = graph_planner_speed_feedback()  # config/lip_footstep_planner.yaml
-    assert (committed.gain, committed.max_correction) == (0.5, 0.7)
+    assert (committed.gain, committed.max_correction, committed.settle_time) == (1.0, 0.7, 2.0)
     params = tmp_path / "planner.yaml"
     params.write_text("/**:\n  ros__parameters:\n    replan_mode: every_tick\n")
     assert graph_planner_speed_feedback(params).gain == 0.0  # the node's default: off

@@ -35,7 +35,7 @@ MAX_TICK = 0.1  # s: a longer gap between updates (stalled inputs) restarts the 
 # the defaults are the node's and SpeedFeedbackConfig's (gain 0: off; the evaluation reads the file)
 PARAMETERS: dict[str, float] = {
     "speed_integral_gain": 0.0, "speed_max_error": 0.5, "speed_max_correction": 0.7, "speed_reset_change": 0.1,
-    "speed_settle_time": 1.0,
+    "speed_settle_time": 2.0,
 }
 FIELDS = {"speed_integral_gain": "gain", "speed_max_error": "max_error", "speed_max_correction": "max_correction",
           "speed_reset_change": "reset_change", "speed_settle_time": "settle_time"}
@@ -47,7 +47,7 @@ class SpeedFeedbackConfig:
     max_error: float = 0.5  # e_max, m/s: a push or a fall winds the integral no faster than this
     max_correction: float = 0.7  # c_max, m/s
     reset_change: float = 0.1  # m/s: a command this far from the one accumulated for restarts it
-    settle_time: float = 1.0  # s a command is held before its error is integrated
+    settle_time: float = 2.0  # s a command is held before its error is integrated
 
     def __post_init__(self) -> None:
         for name in ("gain", "max_error", "max_correction", "reset_change", "settle_time"):
