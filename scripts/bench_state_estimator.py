@@ -20,9 +20,10 @@ from collections.abc import Callable
 
 import numpy as np
 
+from humanoid_common.geometry import quat_to_matrix
 from humanoid_common.robot import load_robot_config
 from state_estimator.estimator import BaseStateEstimator
-from state_estimator.kinematics import LegKinematics, quat_to_matrix
+from state_estimator.kinematics import LegKinematics
 from state_estimator.synthetic import WalkSpec, generate_walk
 from state_estimator.trust import foot_trust
 
