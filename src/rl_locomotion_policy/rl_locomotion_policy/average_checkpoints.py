@@ -25,7 +25,8 @@ from pathlib import Path
 import torch
 
 NETWORKS = ("actor_state_dict", "critic_state_dict")
-NORMALIZER_VAR, NORMALIZER_STD = "obs_normalizer._var", "obs_normalizer._std"
+# rsl-rl's empirical observation normaliser inside a network's state dict (migrate_checkpoint too)
+NORMALIZER_MEAN, NORMALIZER_VAR, NORMALIZER_STD = "obs_normalizer._mean", "obs_normalizer._var", "obs_normalizer._std"
 
 
 class AverageError(ValueError):

@@ -17,9 +17,10 @@ from pathlib import Path
 
 import torch
 
+from rl_locomotion_policy.average_checkpoints import NORMALIZER_MEAN, NORMALIZER_STD, NORMALIZER_VAR
 from rl_locomotion_policy.observation import observation_layout
 
-NORMALIZER_FILL = {"obs_normalizer._mean": 0.0, "obs_normalizer._var": 1.0, "obs_normalizer._std": 1.0}
+NORMALIZER_FILL = {NORMALIZER_MEAN: 0.0, NORMALIZER_VAR: 1.0, NORMALIZER_STD: 1.0}
 FIRST_LAYER = "mlp.0.weight"
 
 
