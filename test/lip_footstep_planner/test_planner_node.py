@@ -216,3 +216,37 @@ def test_a_bad_speed_feedback_parameter_stops_the_node_at_start_up(start_node: A
     node = start_node("lip_footstep_planner", "footstep_planner", ros_args=["-p", "speed_integral_gain:=-0.5"])
     node.proc.wait(timeout=20.0)
     assert node.proc.returncode != 0 and "speed_integral_gain must be finite and >= 0" in node.log()
+
+
+@pytest.mark.parametrize(("gain", "correction"), [(0.0, 0.0), (10.0, 0.7)])
+def test_the_configured_speed_feedback_lengthens_b_x_by_the_correction(start_node: Any, harness: Harness,
+                                                                      gain: float, correction: float) -> None:
+    """The node plans with config/lip_footstep_planner.yaml's feedback: a robot standing still
+    under a 1 m/s command winds the correction up to its 0.7 m/s clamp (gain raised, no
+    settling time, so it gets there within 0.15 s), and eq. 9's b_x, read off the markers as
+    final ICP minus swing target along the heading, is (1 + c) T_s / (e^(omega T_s) - 1)."""
+    from humanoid_common.paths import config_file
+
+    start_node("lip_footstep_planner", "footstep_planner",
+               ros_args=["--params-file", str(config_file("lip_footstep_planner.yaml")),
+                         "-p", f"speed_integral_gain:={gain}", "-p", "speed_settle_time:=0.0"])
+    harness.connect()
+    harness.send_cmd_until(1.0, 0.0, lambda: harness.latest("planner/markers") is not None
+                           and np.allclose(harness.command_arrow(), [1.0, 0.0]), "the 1 m/s command in use")
+    offsets: list[float] = []
+
+    def sample() -> bool:
+        harness.send_cmd(1.0)
+        marks = harness.latest("planner/markers").markers
+        swing = next(m for m in marks if m.ns == "steps" and m.color.a == 1.0)
+        icp = next(m for m in marks if m.ns == "icp")
+        offsets.append(icp.pose.position.x - swing.pose.position.x)
+        return len(offsets) >= 200
+
+    wound_up = time.monotonic() + 1.0  # the feedback winding up, the command kept coming
+    harness.send_cmd_until(1.0, 0.0, lambda: time.monotonic() > wound_up, "1 s of the command", timeout=10.0)
+    harness.probe.spin_until(sample, 10.0, "200 marker samples")
+    # z_0 = odom z 0.62 + the CoM offset's -0.0303 above the support foot at z 0
+    omega = math.sqrt(9.81 / (0.62 - 0.0303))
+    expected = (1.0 + correction) * 0.35 / (math.exp(omega * 0.35) - 1.0)
+    assert np.median(offsets[-100:]) == pytest.approx(expected, abs=1e-3)
