@@ -361,6 +361,7 @@ def graph_planner_speed_feedback(path: Path | None = None) -> SpeedFeedbackConfi
 def graph_planner_replans(path: Path | None = None) -> bool:
     """Whether the graph's planner node re-plans every tick: replan_mode of its parameter file
     (default config/lip_footstep_planner.yaml; the node's default is every_tick)."""
+    path = path or config_file("lip_footstep_planner.yaml")
     mode = graph_planner_parameters(path).get("replan_mode", "every_tick")
     if mode not in ("every_tick", "step_start"):
         raise ValueError(f"{path}: replan_mode {mode!r} is neither every_tick nor step_start")
