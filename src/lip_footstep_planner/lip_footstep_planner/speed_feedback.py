@@ -31,12 +31,7 @@ import numpy as np
 
 MAX_TICK = 0.1  # s: a longer gap between updates (stalled inputs) restarts the integral
 
-# the planner node's parameters (config/lip_footstep_planner.yaml) -> SpeedFeedbackConfig fields;
-# the defaults are the node's and SpeedFeedbackConfig's (gain 0: off; the evaluation reads the file)
-PARAMETERS: dict[str, float] = {
-    "speed_integral_gain": 0.0, "speed_max_error": 0.5, "speed_max_correction": 0.7, "speed_reset_change": 0.1,
-    "speed_settle_time": 2.0,
-}
+# the planner node's parameter for each SpeedFeedbackConfig field (config/lip_footstep_planner.yaml)
 FIELDS = {"speed_integral_gain": "gain", "speed_max_error": "max_error", "speed_max_correction": "max_correction",
           "speed_reset_change": "reset_change", "speed_settle_time": "settle_time"}
 
@@ -50,10 +45,15 @@ class SpeedFeedbackConfig:
     settle_time: float = 2.0  # s a command is held before its error is integrated
 
     def __post_init__(self) -> None:
-        for name in ("gain", "max_error", "max_correction", "reset_change", "settle_time"):
+        """ValueError naming the node parameter of the first value that is not finite and >= 0."""
+        for parameter, name in FIELDS.items():
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0.0):
-                raise ValueError(f"speed feedback {name} must be finite and >= 0, got {value}")
+                raise ValueError(f"{parameter} must be finite and >= 0, got {value}")
+
+
+# the node's parameter defaults: SpeedFeedbackConfig's (gain 0: off; the evaluation reads the file)
+PARAMETERS: dict[str, float] = {parameter: getattr(SpeedFeedbackConfig(), name) for parameter, name in FIELDS.items()}
 
 
 def config_from_parameters(parameters: Mapping[str, object]) -> SpeedFeedbackConfig:
@@ -64,8 +64,6 @@ def config_from_parameters(parameters: Mapping[str, object]) -> SpeedFeedbackCon
         value = parameters.get(name, default)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ValueError(f"parameter {name} must be a number, got {value!r}")
-        if not (np.isfinite(value) and value >= 0.0):
-            raise ValueError(f"parameter {name} must be finite and >= 0, got {value}")
         values[FIELDS[name]] = float(value)
     return SpeedFeedbackConfig(**values)
 

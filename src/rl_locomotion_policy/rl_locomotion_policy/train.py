@@ -128,8 +128,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         p.error(f"--unscheduled-touchdown-weight must be finite and >= 0, got {args.unscheduled_touchdown_weight}")
     if problem := touchdown_tolerance_problem(args.touchdown_tolerance):
         p.error(f"--touchdown-tolerance: {problem}")
-    if not 0.0 <= args.speed_integral_gain < float("inf"):
-        p.error(f"--speed-integral-gain must be finite and >= 0, got {args.speed_integral_gain}")
+    try:
+        SpeedFeedbackConfig(gain=args.speed_integral_gain)
+    except ValueError as err:
+        p.error(f"--speed-integral-gain: {err}")
     return args
 
 
