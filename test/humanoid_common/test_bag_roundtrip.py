@@ -24,6 +24,7 @@ PERIOD_S = 0.05
 # 80 ms once under load), so the typical error is held tight and the worst one loosely.
 MEDIAN_TOLERANCE_S = 0.02
 MAX_TOLERANCE_S = 0.25
+DELAY_S = 1.0  # bag_play --delay in the sqlite3 test
 
 
 def twist(i: int) -> object:
@@ -138,7 +139,7 @@ def test_record_then_play_is_byte_identical_and_timed(start_node, probe, tmp_pat
     assert first <= sink.clock[0] and sink.clock[-1] <= last + 20_000_000
 
 
-def test_sqlite3_bag_plays_at_double_rate_without_clock(start_node, probe, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+def test_sqlite3_bag_plays_at_double_rate_without_clock_after_its_delay(start_node, probe, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     from geometry_msgs.msg import Twist
 
     from humanoid_common.bag_qos import to_bag_qos
@@ -156,8 +157,14 @@ def test_sqlite3_bag_plays_at_double_rate_without_clock(start_node, probe, tmp_p
 
     sink = RawSink(probe, {"/cmd_vel": Twist})
     player = start_node("humanoid_common", "bag_play",
-                        args=[str(bag), "--rate", "2.0", "--no-clock", "--topics", "cmd_vel", "--wait-for-subscribers"])
+                        args=[str(bag), "--rate", "2.0", "--no-clock", "--topics", "cmd_vel", "--wait-for-subscribers",
+                              "--delay", str(DELAY_S)])
+    probe.spin_until(lambda: probe.node.count_publishers("/cmd_vel") > 0, 30.0, "the player's publisher")
+    matched = time.time()
     probe.spin_until(lambda: sink.complete({"/cmd_vel": 10}), 30.0, "the replayed sqlite3 messages")
+    # the player saw the match no earlier than the probe did, then slept --delay: without
+    # the sleep the first message follows the match within milliseconds
+    assert sink.got["/cmd_vel"][0][0] - matched > 0.5 * DELAY_S, (matched, sink.got["/cmd_vel"][0][0])
     assert [d for _, d in sink.got["/cmd_vel"]] == sent
     assert_timing([a for a, _ in sink.got["/cmd_vel"]], times, rate=2.0)
     probe.spin_until(lambda: not player.alive(), 10.0, "the player to finish")
@@ -175,6 +182,8 @@ def test_sqlite3_bag_plays_at_double_rate_without_clock(start_node, probe, tmp_p
         (bag_play.main, ["bag_play"], "the following arguments are required: bag"),
         (bag_play.main, ["bag_play", "x", "--rate", "-2"], "rate must be finite and > 0"),
         (bag_play.main, ["bag_play", "x", "--clock-rate", "nan"], "must be finite and > 0"),
+        (bag_play.main, ["bag_play", "x", "--delay", "-1"], "delay must be finite and >= 0 s"),
+        (bag_play.main, ["bag_play", "x", "--delay", "soon"], "delay must be a number of seconds"),
     ],
 )
 def test_malformed_arguments_are_usage_errors(main, argv: list[str], expected: str, capsys) -> None:  # type: ignore[no-untyped-def]

@@ -29,26 +29,37 @@ POLICY = next((p for p in (POLICIES / "walk/policy.pt", POLICIES / "in_training/
 REPLAYED = ("imu/data", "joint_states", "gait_phase")
 # The live filter started with the simulator, the bag when the recorder had discovered the
 # graph, and the replayed filter starts from its initial covariance at the first IMU sample
-# it takes: the bag's first, or a few later when the replay's first messages arrive before
-# every subscription has matched (seen: the first 0.23 s). It converges in about a second,
-# whether the robot is held or released then: an exact offline replay of a bag (callbacks in
-# stamp order) started 0.21 s after the live filter was 0.2 m/s off at the start, 4e-4 m/s
-# 0.8 s later, 3e-9 m/s at 3 s. So the comparison starts SETTLE_S after the replayed
-# filter's first sample. After that the replay is the run: each IMU sample is filtered with
-# the joint sample and the gait phase of its stamp, whichever order they arrive in
-# (inputs.ImuJointPairing, the node's subscription order). Before the pairing waited on the
-# wall clock, a replayed /clock served between an IMU sample and its joint sample released
-# the IMU sample with the previous joint sample (0.013 m/s in one run of six, traced offline;
-# two CI runs failed at 0.044 m/s and 10 mm, their bags not kept). The wait itself was the
-# last such mechanism: joint_wait (5 ms of wall time by default, for hardware latency) is
-# exceeded on a loaded machine, live or in the replay, and the IMU sample then goes with the
-# previous joint sample (a CI run in session 11 failed at 0.0224 m/s). The simulator
+# it takes: the bag's first, or a later one when the replay's first messages arrive before
+# the estimator has matched the player (bag_play saw the match from its side only; seen: the
+# first 0.23 s lost). Where it starts matters: the bag starts about when the robot leaves the
+# harness, and a filter started then converges slowly. In five runs (session 13: one idle,
+# four beside two busy loops) the replays started at the bag's first sample were 1e-2 /
+# 7e-4 / 7e-5 / 3e-6 m/s off the recording 0.5 / 1 / 1.5 / 2 s later, the one started 20 ms
+# later 5e-2 / 7e-2 / 4e-3 / 2e-4 (its bag, replayed offline from its first sample, matched
+# within 6e-5); a CI run in session 12 failed at 0.067 m/s, 1 s after its replay's start.
+# So bag_play waits REPLAY_DELAY after the match before it plays (its --delay), and
+# the comparison starts SETTLE_S after the replayed filter's first sample.
+# After that the replay is the run: each IMU sample is filtered with the joint sample and
+# the gait phase of its stamp, whichever order they arrive in (inputs.ImuJointPairing, the
+# node's subscription order). Before the pairing waited on the wall clock, a replayed /clock
+# served between an IMU sample and its joint sample released the IMU sample with the
+# previous joint sample (0.013 m/s in one run of six, traced offline). The wait itself was
+# the next such mechanism: joint_wait (5 ms of wall time by default, for hardware latency)
+# is exceeded on a loaded machine, live or in the replay, and the IMU sample then goes with
+# the previous joint sample (a CI run in session 11 failed at 0.0224 m/s). The simulator
 # publishes both samples of every period, so the recording and the replay here wait up to
 # JOINT_WAIT for it: the pairing is then the stamp's, however the processes are scheduled.
+# The bag's log time is the recorder's receive time on /clock, and the recorder is not in the
+# lockstep chain: starved, it logs samples late and several at once (up to 0.09 s behind
+# their stamps in those five bags). The replayed estimator's clock is that log time, so its
+# watchdog (imu_timeout) and its staleness check (max_stamp_age) would judge the recorder's
+# lag, not the sensors': the replay relaxes the first and turns the second off. The filter
+# itself integrates header stamps.
 # Velocities are compared as they are, positions as displacements from the first compared
 # sample (x, y are unobservable, so an early difference would stay).
-SETTLE_S = 1.0  # s of bag time after the replayed filter's first sample
-REPLAY_IMU_TIMEOUT = 0.5  # s, see below
+SETTLE_S = 2.0  # s of bag time after the replayed filter's first sample
+REPLAY_DELAY = 2.0  # s of wall time between bag_play's match and its first message
+REPLAY_IMU_TIMEOUT = 0.5  # s, see above
 JOINT_WAIT = 0.1  # s of wall time, recording and replay (see above)
 POSITION_TOLERANCE = 0.004  # m
 VELOCITY_TOLERANCE = 0.02  # m/s
@@ -77,7 +88,7 @@ def test_replayed_sensor_bag_reproduces_the_recorded_odometry(tmp_path: Path, st
     from humanoid_common import walk_demo
 
     out = tmp_path / "run"
-    args = walk_demo.parse_args(["--out", str(out), "--segments", "1:0,2:0.4", "--set", f"policy.policy_path={POLICY}",
+    args = walk_demo.parse_args(["--out", str(out), "--segments", "1:0,3:0.4", "--set", f"policy.policy_path={POLICY}",
                                  "--set", f"state_estimator.joint_wait={JOINT_WAIT}"])
     outcome, _ = walk_demo.run(args, next_domain_id())
     assert outcome.code in (walk_demo.EXIT_OK, walk_demo.EXIT_FELL), outcome.summary
@@ -85,20 +96,18 @@ def test_replayed_sensor_bag_reproduces_the_recorded_odometry(tmp_path: Path, st
     assert len(recorded) > 100, f"only {len(recorded)} odom messages in the bag"
 
     node = next(n for n in load_graph(config_dir() / "graph_demo.yaml").nodes if n.name == "state_estimator")
-    # The bag's log time is the recorder's receive time on /clock: a recorder starved for a
-    # moment logs a few samples at once, so the replay has gaps of 50 ms between IMU samples
-    # stamped 10 ms apart, and the live watchdog (50 ms of node clock) would restart the
-    # filter. The filter itself integrates header stamps; only the watchdog is relaxed.
+    # the watchdog and the staleness check would judge the recorder's lag (see above)
     estimator = start_node(node.package, node.executable,
                            args=[*node.ros_args(use_sim_time=True), "-p", f"imu_timeout:={REPLAY_IMU_TIMEOUT}",
-                                 "-p", f"joint_wait:={JOINT_WAIT}"])
+                                 "-p", "max_stamp_age:=0.0", "-p", f"joint_wait:={JOINT_WAIT}"])
     replayed: list[Odometry] = []
     odom = probe.node.create_subscription(Odometry, "odom", replayed.append,
                                           QoSProfile(depth=5000, reliability=ReliabilityPolicy.BEST_EFFORT))
     # matched, not only discovered: discovery on this loaded machine can take seconds
     probe.spin_until(lambda: odom.get_publisher_count() > 0, 60.0, "the estimator's odom publisher to match")
     player = start_node("humanoid_common", "bag_play",
-                        args=[str(out / "bag"), "--topics", *REPLAYED, "--wait-for-subscribers"])
+                        args=[str(out / "bag"), "--topics", *REPLAYED, "--wait-for-subscribers",
+                              "--delay", str(REPLAY_DELAY)])
     probe.spin_until(lambda: not player.alive(), 120.0, "the replay to finish")
     assert player.stop() == 0, player.log()
     probe.spin_for(0.5)
@@ -119,7 +128,10 @@ def test_replayed_sensor_bag_reproduces_the_recorded_odometry(tmp_path: Path, st
     worst_position = float(np.abs(diff[:, :3]).max())
     worst_velocity = float(np.abs(diff[:, 3:]).max())
     assert np.max(travelled) > 0.03, f"the recorded run hardly moved ({travelled} m): nothing to reproduce"
+    worst_at = common[int(np.abs(diff[:, 3:]).max(axis=1).argmax())]
     print(f"replay: {len(common)} of {len(expected)} odom samples matched by stamp, xy span {travelled.round(3)} m, "
-          f"worst position difference {worst_position:.2e} m, worst velocity difference {worst_velocity:.2e} m/s")
+          f"worst position difference {worst_position:.2e} m, worst velocity difference {worst_velocity:.2e} m/s "
+          f"at {worst_at:.2f} s; replayed filter's first sample {min(again):.2f} s, the bag's first odom "
+          f"{min(recorded):.2f} s, compared from {start:.2f} s")
     assert worst_position < POSITION_TOLERANCE
     assert worst_velocity < VELOCITY_TOLERANCE

@@ -1,7 +1,7 @@
 """Replay a rosbag2 (MCAP or sqlite3) at the recorded timing, publishing /clock from it.
 
     bag_play BAG [--rate R] [--topics TOPIC ...] [--no-clock] [--clock-rate HZ]
-             [--wait-for-subscribers] [--wait-timeout S] [--ros-args ...]
+             [--wait-for-subscribers] [--wait-timeout S] [--delay S] [--ros-args ...]
 
 Each message is published as the recorded bytes, at  start + (log time - first log time) / R.
 While playing, `clock` (rosgraph_msgs/Clock) carries the bag time at --clock-rate Hz, so
@@ -14,6 +14,7 @@ Exit status 2: bad arguments, a missing or unreadable bag, an unknown topic.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -29,6 +30,16 @@ def _rate(text: str) -> float:
         return validate_rate(text)
     except ValueError as err:
         raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def _delay(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"delay must be a number of seconds, got {text!r}") from None
+    if not math.isfinite(value) or value < 0.0:
+        raise argparse.ArgumentTypeError(f"delay must be finite and >= 0 s, got {text!r}")
+    return value
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -47,6 +58,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                         help="start only when every replayed topic has a subscriber")
     parser.add_argument("--wait-timeout", type=_rate, default=30.0, metavar="S",
                         help="give up waiting for subscribers after S seconds (default 30)")
+    parser.add_argument("-d", "--delay", type=_delay, default=0.0, metavar="S",
+                        help="sleep S wall seconds before playing, after any wait for subscribers "
+                             "(as ros2 bag play --delay; default 0)")
     return parser.parse_args(argv)
 
 
@@ -160,6 +174,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.wait_for_subscribers and not player.wait_for_subscribers(args.wait_timeout):
             print(f"bag_play: warning: not every topic has a subscriber after {args.wait_timeout} s; "
                   "playing anyway", file=sys.stderr)
+        # A publisher that has matched a subscriber is not proof that the subscriber has
+        # matched the publisher: best-effort samples sent before it has are dropped on arrival.
+        time.sleep(args.delay)
         print(f"bag_play: playing {args.bag} ({len(player.publishers)} topics) at rate {args.rate}", flush=True)
         count = player.play(read_messages(reader, list(player.publishers)), args.rate, args.clock_rate)
         print(f"bag_play: published {count} messages", flush=True)
