@@ -188,17 +188,17 @@ def test_odom_trigger_publishes_phase_after_steps_and_uses_the_height_map(start_
     harness.probe.wait_for_subscribers("height_map")
     harness.probe.spin_until(lambda: bool(harness.diagnostics_with("height map received")), 10.0, "the height map")
     harness.wait_for("gait_phase", count=3)
-    # each gait_phase follows the desired_steps of the same tick (same stamp)
-    step_stamps: set[float] = set()
-    pairs = 0
-    for name, msg in harness.received:
-        if name == "desired_steps":
-            step_stamps.add(stamp_to_sec(msg.header.stamp))
-        elif name == "gait_phase" and step_stamps:
-            stamp = contract.decode_gait_phase(msg.data)["stamp"]
-            assert min(abs(stamp - s) for s in step_stamps) < 1e-6
-            pairs += 1
-    assert pairs >= 2
+    harness.probe.spin_for(0.2)  # the desired_steps of the last tick, if it came second
+    # each gait_phase has the desired_steps of its tick (same stamp). Not checked by arrival
+    # order: the probe's executor serves its two subscriptions in either order (a CI run saw
+    # a tick's gait_phase before its desired_steps).
+    step_stamps = [stamp_to_sec(msg.header.stamp) for name, msg in harness.received if name == "desired_steps"]
+    gait_stamps = [contract.decode_gait_phase(msg.data)["stamp"] for name, msg in harness.received
+                   if name == "gait_phase"]
+    paired = [g for g in gait_stamps if g <= max(step_stamps) + 1e-6]  # a tick still in flight is left out
+    assert len(paired) >= 2, (gait_stamps, step_stamps)
+    unmatched = [g for g in paired if min(abs(g - s) for s in step_stamps) >= 1e-6]
+    assert not unmatched, f"gait_phase stamps without desired_steps of the same stamp: {unmatched}"
     # every swing target lands on the flat strip (x <= -0.2 less the footprint) at its height
     steps = harness.latest("desired_steps")
     swing = int(contract.decode_gait_phase(harness.latest("gait_phase").data)["swing_foot"])
