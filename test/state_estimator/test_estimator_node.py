@@ -214,3 +214,38 @@ def test_a_clock_jump_does_not_release_an_imu_sample_before_its_joint_sample(dom
     np.testing.assert_allclose(runs["clock jump"][10.0], runs["in order"][10.0], rtol=0, atol=1e-12)
     # the check can fail: IMU 10.0 filtered with the previous joint sample gives another estimate
     assert np.abs(runs["wrong pairing"][10.0] - runs["in order"][10.0]).max() > 1e-3
+
+
+def test_the_late_imu_timer_runs_only_while_a_sample_waits_and_releases_it(domain_id: int) -> None:
+    """The release timer is armed when an IMU sample is held and stopped when nothing is (a
+    polling timer woke the node every joint_wait for nothing); armed, it releases the held
+    sample joint_wait of wall time after it arrived, with the previous joint sample."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    wait = 0.05
+    est = InProcessEstimator(domain_id, joint_wait=wait, imu_timeout=2.0, max_stamp_age=5.0)
+    executor = SingleThreadedExecutor(context=est.context)
+    executor.add_node(est.node)
+    timer = est.node._late_imu_timer
+    try:
+        assert timer.is_canceled()  # idle: nothing held
+        est.set_clock(10.0)
+        est.joints(9.99, ROBOT.q_ref)
+        est.imu(9.99)  # its joint sample came first: filtered at once
+        assert timer.is_canceled() and sorted(est.odom) == [9.99]
+        est.imu(10.0)  # held: its joint sample has not come
+        assert not timer.is_canceled()
+        held_at = time.monotonic()
+        while 10.0 not in est.odom and time.monotonic() - held_at < 5.0:
+            executor.spin_once(timeout_sec=0.01)
+        released_after = time.monotonic() - held_at
+        assert 10.0 in est.odom, "the armed timer did not release the held IMU sample"
+        assert released_after >= wait - 1e-3, released_after
+        assert timer.is_canceled()  # nothing held any more
+        est.imu(10.01)
+        assert not timer.is_canceled()
+        est.joints(10.01, ROBOT.q_ref)  # its joint sample releases it: the timer stops
+        assert timer.is_canceled() and 10.01 in est.odom
+    finally:
+        executor.shutdown()
+        est.close()

@@ -67,12 +67,15 @@ def test_a_second_sample_at_the_newest_stamp_replaces_it() -> None:
 def test_an_imu_sample_that_arrives_first_waits_for_the_joint_sample_of_its_stamp() -> None:
     pairing: ImuJointPairing[str, str] = ImuJointPairing(history=5, wait=0.005)
     assert pairing.add_imu(0.0, "imu0", now=100.0) == []  # no joints yet: held
+    assert pairing.holding
     [first] = pairing.add_joints(0.0, "q0")
+    assert not pairing.holding
     assert (first.stamp, first.imu, first.joints) == (0.0, "imu0", (0.0, "q0"))
     # joints first, then the IMU sample: released at once with them
     assert pairing.add_joints(0.01, "q1") == []
     [second] = pairing.add_imu(0.01, "imu1", now=100.01)
     assert second.joints == (0.01, "q1")
+    assert not pairing.holding
     # the IMU sample first, as an executor serving imu/data before joint_states does: it is
     # not paired with the 10 ms old q1 but with q2 when that comes
     assert pairing.add_imu(0.02, "imu2", now=100.02) == []
@@ -92,7 +95,9 @@ def test_a_held_imu_sample_goes_with_older_joints_when_its_own_do_not_come() -> 
     pairing.add_imu(0.02, "imu2", now=100.02)
     released = pairing.add_imu(0.03, "imu3", now=100.03)
     assert [r.imu for r in released] == ["imu2"]
+    assert pairing.holding  # imu3
     pairing.clear()
+    assert not pairing.holding
     assert pairing.release_due(now=200.0) == []
 
 

@@ -185,8 +185,11 @@ class StateEstimatorNode(Node):
         # The wait for a joint sample in transit is a wall-time matter. On the node clock a
         # replayed bag's /clock, served before a joint sample that had arrived, released
         # its IMU sample with the previous joint sample (a test's replay was 0.013 m/s off).
+        # Armed only while an IMU sample is held (a polling timer woke the node 200 times a
+        # second for nothing), so it fires joint_wait after the sample arrived.
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(self._p["joint_wait"], self._release_late_imu, clock=self._steady)
+        self._late_imu_timer = self.create_timer(self._p["joint_wait"], self._release_late_imu, clock=self._steady,
+                                                 autostart=False)
         self.create_timer(1.0 / contract.DIAGNOSTICS_RATE, self._publish_summary)
         self.get_logger().info(
             f"state estimator ready: imu/data + joint_states + gait_phase -> odom, feet "
@@ -263,6 +266,7 @@ class StateEstimatorNode(Node):
             return
         for sample in self._pairing.add_joints(stamp, (q, qd)):
             self._filter(sample, self._now())
+        self._arm_late_imu_timer()
 
     def _on_gait_phase(self, msg: Any) -> None:
         label = msg.layout.dim[0].label if msg.layout.dim else contract.GAIT_PHASE_LABEL
@@ -290,6 +294,7 @@ class StateEstimatorNode(Node):
         self._last_imu_stamp, self._last_imu_rx = stamp, now
         for sample in self._pairing.add_imu(stamp, msg, self._steady_now()):
             self._filter(sample, now)
+        self._arm_late_imu_timer(new_sample=True)
 
     def _filter(self, sample: PairedImu[Any, tuple[np.ndarray, np.ndarray]], now: float) -> None:
         """One filter update from an accepted IMU sample and its joint sample."""
@@ -329,10 +334,18 @@ class StateEstimatorNode(Node):
         self._feet_pub.publish(feet_poses(est, msg.header.stamp))
         self._last = est
 
+    def _arm_late_imu_timer(self, new_sample: bool = False) -> None:
+        """Start the wait for a newly held IMU sample; stop it once nothing is held."""
+        if not self._pairing.holding:
+            self._late_imu_timer.cancel()
+        elif new_sample or self._late_imu_timer.is_canceled():
+            self._late_imu_timer.reset()
+
     def _release_late_imu(self) -> None:
         """The held IMU sample whose joint sample has not come within joint_wait (wall)."""
         for sample in self._pairing.release_due(self._steady_now()):
             self._filter(sample, self._now())
+        self._arm_late_imu_timer()
 
     def _watchdog(self) -> None:
         if self._last_imu_rx is None or self.state in ("imu_timeout", "waiting"):
@@ -344,6 +357,7 @@ class StateEstimatorNode(Node):
             # sample would otherwise be rejected as out of order for ever
             self._last_imu_stamp = self._last_filtered_stamp = None
             self._pairing.clear()
+            self._arm_late_imu_timer()
             self._set_state("imu_timeout", "error", f"no valid imu/data for {silent * 1e3:.0f} ms: not publishing")
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:

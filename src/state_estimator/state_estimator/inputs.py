@@ -152,6 +152,11 @@ class ImuJointPairing(Generic[S, T]):
             return self._release()
         return []
 
+    @property
+    def holding(self) -> bool:
+        """An IMU sample is waiting for its joint sample."""
+        return self._pending is not None
+
     def release_due(self, now: float) -> list[PairedImu[S, T]]:
         """The held IMU sample once it has waited `wait` s (its joint sample is late or lost)."""
         if self._pending is not None and now - self._pending[2] >= self.wait:
