@@ -20,6 +20,8 @@ pytestmark = pytest.mark.ros
 
 FEET = ((0.0, -0.12, 0.0), (0.0, 0.12, 0.0))  # right, left soles, odom frame
 
+RECORD_DEPTH = 100  # reader queue of the probe's recording subscriptions
+
 
 class Harness:
     """The probe's side of the graph: inputs published at 100 Hz, outputs recorded in arrival order."""
@@ -29,8 +31,11 @@ class Harness:
         node = probe.node
         self.pubs = {name: make_publisher(node, name) for name in ("cmd_vel", "odom", "feet", "height_map")}
         self.received: list[tuple[str, Any]] = []
+        # Deeper than the contract's keep-last-1: this records what the node published, and a
+        # probe served late would otherwise keep only the newest of two ticks (a CI run lost a
+        # tick's desired_steps that way while its gait_phase came through).
         for name in ("desired_steps", "gait_phase", "planner/markers", "diagnostics"):
-            make_subscription(node, name, lambda msg, n=name: self.received.append((n, msg)))
+            make_subscription(node, name, lambda msg, n=name: self.received.append((n, msg)), depth=RECORD_DEPTH)
         self.odom_on = True
         self.feet_poses = 2
         node.create_timer(0.01, self.publish_state)
