@@ -14,13 +14,12 @@ from nav_msgs.msg import Odometry
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension
 
 from humanoid_common import contract
+from humanoid_common.bag_qos import RECORD_DEPTH
 from humanoid_common.ros_io import make_publisher, make_subscription, stamp_to_sec
 
 pytestmark = pytest.mark.ros
 
 FEET = ((0.0, -0.12, 0.0), (0.0, 0.12, 0.0))  # right, left soles, odom frame
-
-RECORD_DEPTH = 100  # reader queue of the probe's recording subscriptions
 
 
 class Harness:
