@@ -352,10 +352,14 @@ def graph_planner_parameters(path: Path | None = None) -> dict:
     return dict((yaml.safe_load(path.read_text()) or {}).get("/**", {}).get("ros__parameters", {}))
 
 
-def graph_planner_speed_feedback(path: Path | None = None) -> SpeedFeedbackConfig:
+def graph_planner_speed_feedback(path: Path | None = None, gain: float | None = None) -> SpeedFeedbackConfig:
     """The graph's planner node's integral speed feedback (the node's defaults, off, for
-    parameters its file does not set); ValueError naming a bad value."""
-    return speed_feedback.config_from_parameters(graph_planner_parameters(path))
+    parameters its file does not set), its gain replaced by `gain` if given (evaluate's
+    --speed-integral-gain); ValueError naming a bad value."""
+    parameters = graph_planner_parameters(path)
+    if gain is not None:
+        parameters["speed_integral_gain"] = gain
+    return speed_feedback.config_from_parameters(parameters)
 
 
 def graph_planner_replans(path: Path | None = None) -> bool:
@@ -407,10 +411,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     try:
         replan = graph_planner_replans() if args.replan is None else args.replan
-        planner = graph_planner_parameters()
-        if args.speed_integral_gain is not None:
-            planner["speed_integral_gain"] = args.speed_integral_gain
-        speed = speed_feedback.config_from_parameters(planner)
+        speed = graph_planner_speed_feedback(gain=args.speed_integral_gain)
     except (OSError, ValueError, AttributeError, yaml.YAMLError) as err:
         print(f"evaluate: cannot read the planner's settings ({err}); pass --replan or --step-start and "
               "--speed-integral-gain K (K >= 0)", file=sys.stderr)
