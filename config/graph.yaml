@@ -6,8 +6,10 @@
 # `ground_truth_remaps` apply when the state source is ground_truth.
 bridge: sim
 state_source: estimator
-# Nodes run on the simulator's /clock with the sim bridge; hardware has no /clock.
-use_sim_time: {sim: true, can: false}
+# Real time runs on the wall clock, as the robot does: the real-time simulator stamps its
+# sensors with the system clock and publishes no /clock (graph_demo.yaml, in lockstep, runs
+# the nodes on the simulator's /clock).
+use_sim_time: false
 namespace: ""
 nodes:
   - name: sim_bridge

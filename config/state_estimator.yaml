@@ -17,6 +17,10 @@
     # reproduce the run.
     # A simulator publishes both together, a hardware bridge within a bus cycle (~1 ms).
     joint_wait: 0.005
+    # odom and feet go out once per control period (the planner and the policy tick at
+    # 100 Hz): filtering every 500 Hz sample but publishing each would wake both consumers
+    # five times per tick for nothing. 0 publishes every IMU sample.
+    publish_rate: 100.0
     # A gait_phase message older than this is ignored and both feet are trusted (the
     # documented standing fallback). The planner publishes at 100 Hz: 20 missed messages.
     gait_phase_timeout: 0.2

@@ -43,7 +43,7 @@ def test_demo_graph_has_the_default_graphs_nodes_and_lockstep_parameters() -> No
         default, demo = load_graph(bridge=bridge), load_graph(config_dir() / "graph_demo.yaml", bridge=bridge)
         assert [(n.name, n.package, n.executable, n.remaps) for n in default.nodes] == \
             [(n.name, n.package, n.executable, n.remaps) for n in demo.nodes]
-        assert default.use_sim_time == (bridge == "sim")  # the robot-like can graph runs on wall time
+        assert not default.use_sim_time  # real time runs on the wall clock, as the robot does
         assert demo.use_sim_time  # lockstep: the can graph too runs on the simulator's /clock
     can = {n.name: n for n in load_graph(config_dir() / "graph_demo.yaml", bridge="can").nodes}
     assert can["hil_sim"].parameters["timing_mode"] == "lockstep"

@@ -46,6 +46,7 @@ class Harness:
 
     def publish_odom(self) -> None:
         odom = Odometry()
+        odom.header.stamp = self.probe.node.get_clock().now().to_msg()  # the planner judges age by stamp
         odom.header.frame_id, odom.child_frame_id = contract.FRAME_ODOM, contract.FRAME_BASE
         odom.pose.pose.position.z = 0.62
         odom.pose.pose.orientation.w = 1.0
@@ -53,6 +54,7 @@ class Harness:
 
     def publish_feet(self) -> None:
         feet = PoseArray()
+        feet.header.stamp = self.probe.node.get_clock().now().to_msg()
         feet.header.frame_id = contract.FRAME_ODOM
         for k in range(self.feet_poses):
             p = Pose()
@@ -132,7 +134,7 @@ def test_publishes_steps_phase_and_markers_in_the_odom_frame_and_rejects_bad_com
     harness.send_cmd(math.inf)
     harness.probe.spin_until(lambda: len(harness.diagnostics_with("cmd_vel rejected")) >= 2, 5.0,
                              "cmd_vel rejections on diagnostics")
-    harness.wait_for("planner/markers", count=5)
+    harness.wait_for("planner/markers")  # 10 Hz: well inside the 0.5 s command timeout
     assert np.allclose(harness.command_arrow(), [2.0, 0.0]) and node.alive()
 
 

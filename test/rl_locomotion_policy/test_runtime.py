@@ -83,10 +83,23 @@ def test_missing_input_waits_without_tripping() -> None:
 )
 def test_safety_trips_to_damping(inputs: Inputs, now: float, reason: str) -> None:
     rt, _ = _walking()
+    assert rt.step(_inputs(now=now), now).q_des is not None  # targets flowing
     decision = rt.step(inputs, now)
     assert decision.q_des is None and rt.mode is Mode.DAMPING
     assert decision.transition[:2] == (Mode.WALKING, Mode.DAMPING) and reason in decision.transition[2]
     assert rt.step(_inputs(), 1.0).q_des is None  # stays in damping
+
+
+def test_stale_inputs_at_start_up_wait_instead_of_tripping() -> None:
+    """Until targets flow, an input older than the limit (a node still starting) is waited
+    for and named; the first fresh set sends targets, and only then does staleness trip."""
+    rt, _ = _walking()
+    decision = rt.step(_inputs(now=1.0), 1.2)
+    assert decision.q_des is None and rt.mode is Mode.WALKING
+    assert decision.waiting_for[0].startswith("joint_states (200 ms old")
+    assert rt.step(_inputs(now=1.2), 1.2).q_des is not None and rt.flowing
+    assert rt.step(_inputs(now=1.2), 1.3).transition[2].startswith("stale input joint_states: 100 ms")
+    assert not rt.flowing  # damping; a new spell starts again from waiting
 
 
 def test_nan_observation_and_action_trip() -> None:

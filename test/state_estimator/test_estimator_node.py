@@ -4,6 +4,7 @@ its callbacks called in a chosen order (the pairing of IMU and joint samples).""
 from __future__ import annotations
 
 import math
+import threading
 import time
 
 import numpy as np
@@ -144,16 +145,23 @@ def test_node_estimates_from_sensors_stops_without_imu_and_resumes(start_node, p
 
 
 class InProcessEstimator:
-    """The node in this process, its callbacks called directly and its sim clock set by hand:
-    message order and clock jumps exactly as chosen, no transport in between."""
+    """The node in this process, its control-thread handler called directly and its sim clock
+    set by hand: message order and clock jumps exactly as chosen. Joint samples go through
+    the node's own joint_states reader (published in this context), as they do live."""
 
     def __init__(self, domain_id: int, **parameters: float) -> None:
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         overrides = [Parameter("use_sim_time", value=True), *(Parameter(k, value=v) for k, v in parameters.items())]
         self.node = StateEstimatorNode(context=self.context, parameter_overrides=overrides)
+        self.node.close()  # no control thread: this test calls its handler
         self.odom: dict[float, np.ndarray] = {}
         self.node._odom_pub.publish = self._record  # type: ignore[method-assign]
+        self._joints_pub = make_publisher(self.node, "joint_states")
+        self._later: list[threading.Timer] = []
+        end = time.monotonic() + 10.0
+        while self.node.count_subscribers("joint_states") < 1 and time.monotonic() < end:
+            time.sleep(0.01)
 
     def _record(self, msg) -> None:  # type: ignore[no-untyped-def]
         p, v = msg.pose.pose.position, msg.twist.twist.linear
@@ -162,35 +170,41 @@ class InProcessEstimator:
     def set_clock(self, t: float) -> None:
         self.node.get_clock().set_ros_time_override(Time(nanoseconds=round(t * 1e9)))
 
-    def joints(self, t: float, q: np.ndarray) -> None:
+    def joints(self, t: float, q: np.ndarray, delay: float = 0.0) -> None:
+        """Publish a joint sample stamped t to the node, now or `delay` s of wall time later."""
         msg = JointState(name=list(ROBOT.joint_names), position=q.tolist(), velocity=[0.0] * len(q))
         msg.header.stamp = sim_stamp(t)
-        self.node._on_joints(msg)
+        if delay > 0.0:
+            self._later.append(threading.Timer(delay, self._joints_pub.publish, args=(msg,)))
+            self._later[-1].start()
+            return
+        self._joints_pub.publish(msg)
+        end = time.monotonic() + 5.0
+        while not self.node._joint_reader.wait(0.0) and time.monotonic() < end:  # in the node's queue
+            time.sleep(0.001)
 
     def imu(self, t: float) -> None:
-        self.node._on_imu(Feeder._imu(sim_stamp(t)))
-
-    def timers(self) -> None:
-        """What the node's timers would do now (the watchdog and the late-IMU release)."""
-        self.node._watchdog()
-        self.node._release_late_imu()
+        """One IMU sample through the control thread's handler (takes the queued joints first)."""
+        self.node._on_imu_sample(Feeder._imu(sim_stamp(t)))
 
     def close(self) -> None:
+        for timer in self._later:
+            timer.join()
         self.node.destroy_node()
         rclpy.shutdown(context=self.context)
 
 
-def test_a_clock_jump_does_not_release_an_imu_sample_before_its_joint_sample(domain_id: int) -> None:
-    """A replayed bag's /clock can be served between an IMU sample and its joint sample. The
-    wait for the joint sample is wall time, so the jump must not pair the IMU sample with the
-    previous joint sample (it did on the node clock: a test's replay was 0.013 m/s off)."""
+def test_an_imu_sample_waits_for_its_joint_sample_in_wall_time_across_a_clock_jump(domain_id: int) -> None:
+    """An IMU sample whose joint sample is still in transit waits for it (joint_wait, wall
+    time): a replayed bag's /clock jumping between the two must not pair the IMU sample with
+    the previous joint sample (it did when the wait ran on the node clock: 0.013 m/s off)."""
     q0, q1 = ROBOT.q_ref.copy(), ROBOT.q_ref + 0.05  # two joint samples that give other feet
-    # joint_wait 0.5 s of wall time cannot pass inside this test; imu_timeout 2 s keeps the
-    # 1 s clock jump from counting as a lost IMU; max_stamp_age 5 s keeps the samples fresh
-    params = {"joint_wait": 0.5, "imu_timeout": 2.0, "max_stamp_age": 5.0}
+    # imu_timeout 2 s keeps the 1 s clock jump from counting as a lost IMU; max_stamp_age 5 s
+    # keeps the samples fresh; joint_wait 1 s of wall time is far more than the 0.1 s delay
+    params = {"joint_wait": 1.0, "imu_timeout": 2.0, "max_stamp_age": 5.0}
     runs = {}
-    for case in ("in order", "clock jump", "wrong pairing"):
-        est = InProcessEstimator(domain_id, **params)
+    for case in ("in order", "late joints, clock jump", "given up"):
+        est = InProcessEstimator(domain_id, **(params if case != "given up" else {**params, "joint_wait": 0.02}))
         try:
             est.set_clock(10.0)
             est.joints(9.99, q0)
@@ -199,53 +213,34 @@ def test_a_clock_jump_does_not_release_an_imu_sample_before_its_joint_sample(dom
                 est.joints(10.0, q1)
                 est.imu(10.0)
             else:
-                est.imu(10.0)  # held: its joint sample has not come
+                est.joints(10.0, q1, delay=0.1)
                 est.set_clock(11.0)
-                est.timers()
-                if case == "wrong pairing":
-                    est.node._pairing.wait = 0.0  # what the node-clock wait did: release now
-                    est.timers()
-                est.joints(10.0, q1)
+                start = time.monotonic()
+                est.imu(10.0)  # waits for its joint sample (or gives up after 20 ms)
+                waited = time.monotonic() - start
+                assert waited >= (0.09 if case != "given up" else 0.019), waited
             runs[case] = dict(est.odom)
         finally:
             est.close()
-    assert sorted(runs["in order"]) == [9.99, 10.0]
-    assert sorted(runs["clock jump"]) == [9.99, 10.0]
-    np.testing.assert_allclose(runs["clock jump"][10.0], runs["in order"][10.0], rtol=0, atol=1e-12)
+    for case in runs:
+        assert sorted(runs[case]) == [9.99, 10.0], case
+    np.testing.assert_allclose(runs["late joints, clock jump"][10.0], runs["in order"][10.0], rtol=0, atol=1e-12)
     # the check can fail: IMU 10.0 filtered with the previous joint sample gives another estimate
-    assert np.abs(runs["wrong pairing"][10.0] - runs["in order"][10.0]).max() > 1e-3
+    assert np.abs(runs["given up"][10.0] - runs["in order"][10.0]).max() > 1e-3
 
 
-def test_the_late_imu_timer_runs_only_while_a_sample_waits_and_releases_it(domain_id: int) -> None:
-    """The release timer is armed when an IMU sample is held and stopped when nothing is (a
-    polling timer woke the node every joint_wait for nothing); armed, it releases the held
-    sample joint_wait of wall time after it arrived, with the previous joint sample."""
-    from rclpy.executors import SingleThreadedExecutor
-
-    wait = 0.05
-    est = InProcessEstimator(domain_id, joint_wait=wait, imu_timeout=2.0, max_stamp_age=5.0)
-    executor = SingleThreadedExecutor(context=est.context)
-    executor.add_node(est.node)
-    timer = est.node._late_imu_timer
+@pytest.mark.parametrize(("rate", "published"), [(100.0, [10.0, 10.01, 10.02]), (0.0, None)])
+def test_odom_goes_out_once_per_control_period(domain_id: int, rate: float, published: list[float] | None) -> None:
+    """Every 2 ms sample is filtered; odom goes out on the first sample at or after each
+    10 ms of stamps (publish_rate 100 Hz), or on every sample (publish_rate 0)."""
+    stamps = [round(10.0 + 0.002 * k, 6) for k in range(12)]  # 10.000 .. 10.022
+    est = InProcessEstimator(domain_id, publish_rate=rate, imu_timeout=2.0, max_stamp_age=5.0)
     try:
-        assert timer.is_canceled()  # idle: nothing held
         est.set_clock(10.0)
-        est.joints(9.99, ROBOT.q_ref)
-        est.imu(9.99)  # its joint sample came first: filtered at once
-        assert timer.is_canceled() and sorted(est.odom) == [9.99]
-        est.imu(10.0)  # held: its joint sample has not come
-        assert not timer.is_canceled()
-        held_at = time.monotonic()
-        while 10.0 not in est.odom and time.monotonic() - held_at < 5.0:
-            executor.spin_once(timeout_sec=0.01)
-        released_after = time.monotonic() - held_at
-        assert 10.0 in est.odom, "the armed timer did not release the held IMU sample"
-        assert released_after >= wait - 1e-3, released_after
-        assert timer.is_canceled()  # nothing held any more
-        est.imu(10.01)
-        assert not timer.is_canceled()
-        est.joints(10.01, ROBOT.q_ref)  # its joint sample releases it: the timer stops
-        assert timer.is_canceled() and 10.01 in est.odom
+        for t in stamps:
+            est.joints(t, ROBOT.q_ref)
+            est.imu(t)
+        assert est.node._estimator.updates == len(stamps)
+        assert sorted(est.odom) == (published if published is not None else stamps)
     finally:
-        executor.shutdown()
         est.close()

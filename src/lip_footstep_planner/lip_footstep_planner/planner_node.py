@@ -9,9 +9,12 @@ older than odom_timeout: nothing is published but diagnostics). The gait clock s
 (t' = 0, step 0) when walking starts and restarts after a stale period; t is the node's
 clock, so use_sim_time works.
 
-trigger = "timer": plan at `rate` Hz. trigger = "odom": plan once per received odom
-message (the lockstep loop sim -> estimator -> planner -> policy), with a 10 Hz watchdog
-that reports stale inputs.
+trigger = "odom" (the graph's): plan once per odom message, the chain sensors -> estimator
+-> planner -> policy, at the instant of the odom stamp; a control thread wakes on odom and
+takes the newest feet (humanoid_common.control_path), and reports stale inputs when odom
+stops for odom_timeout. trigger = "timer": plan at `rate` Hz on the node clock. Outputs
+carry the planning instant as their stamp; planner/markers go out at most MARKER_RATE Hz
+and only while someone subscribes (RViz).
 
 CoM: base position from odom plus a constant CoM offset (base frame, the model's CoM at
 q_ref); velocity: odom's twist (odom frame, per the contract) plus omega x offset.
@@ -19,17 +22,20 @@ q_ref); velocity: odom's twist (odom frame, per the contract) plus omega x offse
 
 from __future__ import annotations
 
+import threading
 import time
 from typing import Any
 
 import numpy as np
-from geometry_msgs.msg import PoseArray, Twist
+from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from rclpy.time import Time
 from std_msgs.msg import Float32MultiArray, Float64MultiArray, MultiArrayDimension
 
 from humanoid_common import contract
-from humanoid_common.ros_io import Diagnostics, make_publisher, make_subscription, run_node
+from humanoid_common.control_path import SampleReader, TriggerLoop, locked
+from humanoid_common.ros_io import Diagnostics, make_publisher, make_subscription, run_node, stamp_to_sec
 from lip_footstep_planner import ros_convert, speed_feedback
 from lip_footstep_planner.command import CommandFilter, CommandLimits
 from lip_footstep_planner.gait import GaitState, gait_state
@@ -39,6 +45,7 @@ from lip_footstep_planner.terrain import Terrain, TerrainConfig, place_on_terrai
 REPLAN_MODES = ("step_start", "every_tick")
 TRIGGERS = ("timer", "odom")
 WARN_PERIOD = 1.0  # s, throttle of repeated warnings of one kind
+MARKER_RATE = 10.0  # Hz: planner/markers are for a person watching, not for the control loop
 
 # name: default (the YAML in config/ repeats these; the declared type follows the default)
 PARAMETERS: dict[str, Any] = {
@@ -84,16 +91,32 @@ class PlannerNode(Node):
         self.pub_markers = make_publisher(self, "planner/markers")
         self.pub_phase = make_publisher(self, "gait_phase")
         self.trigger: str = p["trigger"]
-        make_subscription(self, "cmd_vel", self._on_cmd_vel)
-        make_subscription(self, "odom", self._on_odom)
-        make_subscription(self, "feet", self._on_feet)
+        self.lock = threading.Lock()
+        self._next_markers = -np.inf
+        self._odom_reader = SampleReader(self, "odom")
+        self._feet_reader = SampleReader(self, "feet")
+        self._converted: dict[str, Any] = {}
+        make_subscription(self, "cmd_vel", locked(self.lock, self._on_cmd_vel))
         if p["use_height_map"]:
             make_subscription(self, "height_map", self._on_height_map)
+        self._loop: TriggerLoop | None = None
         if self.trigger == "timer":
-            self.create_timer(1.0 / p["rate"], self.tick)
+            self.create_timer(1.0 / p["rate"], locked(self.lock, self.tick))
         else:
-            self.create_timer(0.1, self._watchdog)
+            self._loop = TriggerLoop(self, [(self._odom_reader, self._on_odom)], self.lock, "planner",
+                                     on_idle=self._watchdog, idle_period=self.odom_timeout)
         self.diagnostics.report("ok", f"waiting for odom and feet (trigger {self.trigger}, {p['replan_mode']})")
+        if self._loop is not None:
+            self._loop.start()
+
+    def close(self) -> None:
+        """Stop the control thread (run_node calls this before destroying the node)."""
+        if self._loop is not None:
+            self._loop.stop()
+
+    def destroy_node(self) -> None:
+        self.close()  # the control thread waits on this node's subscriptions
+        super().destroy_node()
 
     @staticmethod
     def _validate(p: dict[str, Any]) -> None:
@@ -133,29 +156,41 @@ class PlannerNode(Node):
             self._warn(f"cmd_vel {reason.split()[0]}", f"cmd_vel rejected: {reason}")  # throttled per kind
 
     def _on_odom(self, msg: Odometry) -> None:
-        try:
-            self.base = ros_convert.base_state(msg, self.com_offset, self.frame_id)
-        except ValueError as err:
-            self._warn("odom", f"odom rejected: {err}")
-            return
-        self.odom_time = self.now()
-        if self.trigger == "odom":
-            self.tick()
+        """Control thread: one odom message, one tick at its stamp (feet of it were sent first)."""
+        self.tick(stamp_to_sec(msg.header.stamp))
 
-    def _on_feet(self, msg: PoseArray) -> None:
-        try:
-            self.feet = ros_convert.feet_state(msg, self.frame_id)
-        except ValueError as err:
-            self._warn("feet", f"feet rejected: {err}")
-            return
-        self.feet_time = self.now()
+    def _refresh_inputs(self) -> None:
+        """Convert the newest odom and feet once each; a rejected one keeps the last valid."""
+        for name, reader in (("odom", self._odom_reader), ("feet", self._feet_reader)):
+            msg = reader.latest()
+            if msg is None or msg is self._converted.get(name):
+                continue
+            self._converted[name] = msg
+            try:
+                if name == "odom":
+                    self.base = ros_convert.base_state(msg, self.com_offset, self.frame_id)
+                else:
+                    self.feet = ros_convert.feet_state(msg, self.frame_id)
+            except ValueError as err:
+                self._warn(name, f"{name} rejected: {err}")
+                continue
+            if name == "odom":
+                self.odom_time = stamp_to_sec(msg.header.stamp)
+            else:
+                self.feet_time = stamp_to_sec(msg.header.stamp)
 
     def _on_height_map(self, msg: Float32MultiArray) -> None:
+        """Executor thread: the map is analysed outside the lock, so the control thread plans on."""
         try:
             terrain = Terrain(ros_convert.height_map(msg), self.terrain_config)
         except ValueError as err:
-            self._warn("height_map", f"height_map rejected (previous map kept): {err}")
+            with self.lock:
+                self._warn("height_map", f"height_map rejected (previous map kept): {err}")
             return
+        with self.lock:
+            self._set_terrain(terrain)
+
+    def _set_terrain(self, terrain: Terrain) -> None:
         self.terrain = terrain
         self.diagnostics.report("ok", "height map received", rows=terrain.map.shape[0], cols=terrain.map.shape[1],
                                 resolution=terrain.map.resolution, flat_cells=int(terrain.flat.sum()))
@@ -168,6 +203,7 @@ class PlannerNode(Node):
         return None
 
     def _watchdog(self) -> None:
+        self._refresh_inputs()
         reason = self._stale_reason(self.now())
         if reason is not None and self.state == "walking":
             self.state = "stale"
@@ -185,10 +221,11 @@ class PlannerNode(Node):
         self.diagnostics.report("ok", "walking: gait clock started", start_time=now)
 
     # --- planning --------------------------------------------------------------------------
-    def tick(self) -> None:
-        """One planner update and its messages (or a stale report)."""
-        clock_now = self.get_clock().now()
-        now = clock_now.nanoseconds * 1e-9
+    def tick(self, at: float | None = None) -> None:
+        """One planner update at time `at` (s; the node clock when None) and its messages,
+        or a stale report."""
+        self._refresh_inputs()
+        now = self.now() if at is None else at
         if self._stale_reason(now) is not None:
             self._watchdog()
             return
@@ -200,7 +237,7 @@ class PlannerNode(Node):
         command = self.command.value(now)
         plan = self.planner.update(gait, self.base.com[None], self.base.com_vel[None], feet[None], command[None])
         plan, _ = place_on_terrain(plan, gait.swing_foot, self.terrain)
-        self._publish(clock_now.to_msg(), now, gait, plan, command)
+        self._publish(Time(nanoseconds=round(now * 1e9)).to_msg(), now, gait, plan, command)
 
     def _publish(self, stamp: Any, now: float, gait: GaitState, plan: StepPlan, command: np.ndarray) -> None:
         """desired_steps, then markers, then gait_phase (the policy's trigger) last; stamp = now (s)."""
@@ -209,11 +246,13 @@ class PlannerNode(Node):
         self.pub_steps.publish(steps)
         swing = int(gait.swing_foot[0])
         assert self.base is not None
-        marks = ros_convert.markers(plan.targets[0], plan.headings[0], swing, plan.final_icp[0],
-                                    float(plan.targets[0, 1 - swing, 2]), self.base.com, command)
-        for m in marks.markers:
-            m.header.stamp, m.header.frame_id = stamp, self.frame_id
-        self.pub_markers.publish(marks)
+        if now >= self._next_markers and self.pub_markers.get_subscription_count() > 0:
+            self._next_markers = now + 1.0 / MARKER_RATE
+            marks = ros_convert.markers(plan.targets[0], plan.headings[0], swing, plan.final_icp[0],
+                                        float(plan.targets[0, 1 - swing, 2]), self.base.com, command)
+            for m in marks.markers:
+                m.header.stamp, m.header.frame_id = stamp, self.frame_id
+            self.pub_markers.publish(marks)
         stance = gait.stance_mask[0]
         values = {
             "stamp": now, "phase": gait.phase[0], "contact_schedule": gait.contact[0], "swing_foot": swing,

@@ -1,8 +1,10 @@
 """`ros2 run mujoco_sim_bridge sim_bridge`: the simulator behind the bridge interface (thin node).
 
 Timing modes (parameter timing_mode):
-  realtime  a timer at sensor_rate steps physics to match the wall clock; the real-time
-            factor is reported on diagnostics once a second.
+  realtime  a physics thread steps to match the wall clock and publishes the sensors at
+            sensor_rate, stamped with the system clock as a hardware driver does (the
+            graph runs on wall time: no /clock); it takes the newest joint_targets before
+            each physics batch; the real-time factor is reported once a second.
   fast      a loop steps as fast as it can, publishing every 1/sensor_rate of sim time and
             serving callbacks every policy period.
   lockstep  each joint_targets message advances one policy period (10 physics steps) and
@@ -30,6 +32,7 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
+import threading
 import time
 from contextlib import AbstractContextManager
 from pathlib import Path
@@ -45,6 +48,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
 from humanoid_common import contract, ros_io
+from humanoid_common.control_path import SampleReader
 from humanoid_common.robot import load_robot_config
 from mujoco_sim_bridge import messages
 from mujoco_sim_bridge.config import PARAMETER_DEFAULTS, NodeConfig, node_config_from_params
@@ -74,11 +78,18 @@ class SimBridgeNode(Node):
         self._hil_steps = 0
         self._last_target_stamp = -1.0  # s of sim time (lockstep hardware in the loop: pacing)
         self._last_target_wall = time.monotonic()
+        self._physics_thread: threading.Thread | None = None
+        self._target_ages: list[float] = []  # s, realtime: receipt - stamp of each joint_targets
+        self._target_reader: SampleReader | None = None
         if self.cfg.actuation == "can_emulator":
             self._hil = self._make_hil()
             self._sim_lock = self._hil.lock
-        outputs = ["joint_states", "imu/data", "clock", "ground_truth/odom", "ground_truth/feet",
+        elif self.cfg.timing_mode == "realtime":
+            self._sim_lock = threading.Lock()  # the physics thread steps; services and pushes wait
+        outputs = ["joint_states", "imu/data", "ground_truth/odom", "ground_truth/feet",
                    "ground_truth/contacts", "height_map"]
+        if self.cfg.timing_mode != "realtime":
+            outputs.append("clock")  # simulated time differs from the wall clock only here
         if self._hil is not None:
             outputs.remove("joint_states")  # motor_bridge publishes them (only one node may)
         self._pubs = {name: ros_io.make_publisher(self, name) for name in outputs}
@@ -93,7 +104,9 @@ class SimBridgeNode(Node):
         self._joint_msg = JointState(name=list(self.robot.joint_names))
         self._imu_msg = Imu()
 
-        if self._hil is None:
+        if self._hil is None and self.cfg.timing_mode == "realtime":
+            self._target_reader = SampleReader(self, "joint_targets")  # taken by the physics thread
+        elif self._hil is None:
             ros_io.make_subscription(self, "joint_targets", self._on_targets)
         elif self.cfg.timing_mode == "lockstep":
             ros_io.make_subscription(self, "joint_targets", self._on_hil_target)
@@ -110,6 +123,8 @@ class SimBridgeNode(Node):
         self.publish_sensors()
         if self._hil is not None:
             self._hil.start()  # after the first publish: from here on only its thread steps the sim
+        if self._physics_thread is not None:
+            self._physics_thread.start()
 
     def _make_hil(self) -> Any:
         """The coupled motor emulator on the emulator side of the motor map's buses (not started)."""
@@ -156,12 +171,44 @@ class SimBridgeNode(Node):
         if self._hil is not None:  # the emulator thread paces physics; only the rate report here
             self.create_timer(1.0 / contract.DIAGNOSTICS_RATE, self._report_rate, clock=self._wall)
         elif mode == "realtime":
-            self.create_timer(1.0 / self.cfg.sensor_rate, self._realtime_tick, clock=self._wall)
+            self._physics_thread = threading.Thread(target=self._realtime_loop, name="physics", daemon=True)
             self.create_timer(1.0 / contract.DIAGNOSTICS_RATE, self._report_rate, clock=self._wall)
         elif mode == "lockstep":
             self._last_target_wall = time.monotonic()
             self.create_timer(self.robot.policy_dt, self._lockstep_watch, clock=self._wall)
         self.get_logger().info(f"timing mode {mode}, terrain {self.cfg.sim.terrain.kind}, robot held in the harness")
+
+    def _realtime_loop(self) -> None:
+        """Physics thread: every sensor period of wall time, the newest target, then physics
+        up to the wall clock and the sensors. Sleeping in a thread costs a fraction of what an
+        executor timer does at 500 Hz."""
+        period = 1.0 / self.cfg.sensor_rate
+        deadline = time.monotonic()
+        try:
+            while rclpy.ok(context=self.context) and self._physics_thread is not None:
+                deadline += period
+                delay = deadline - time.monotonic()
+                if delay > 0.0:
+                    time.sleep(delay)
+                elif delay < -_MAX_CATCH_UP:
+                    deadline = time.monotonic()  # fell far behind: catch up from now, not in a burst
+                with self._sim_lock:
+                    self._take_targets()
+                    self._realtime_tick()
+        except Exception:
+            if rclpy.ok(context=self.context):
+                raise
+            # SIGINT/SIGTERM shut the context down under this thread: a normal stop
+
+    def _take_targets(self) -> None:
+        assert self._target_reader is not None
+        msg = None
+        while (newer := self._target_reader.take()) is not None:
+            msg = newer
+            # the targets carry their joint_states sample's stamp: the whole loop's latency
+            self._target_ages.append(self.get_clock().now().nanoseconds * 1e-9 - ros_io.stamp_to_sec(msg.header.stamp))
+        if msg is not None:
+            self._on_targets(msg)
 
     def _realtime_tick(self) -> None:
         target = self._sim0 + (time.monotonic() - self._wall0)
@@ -178,9 +225,14 @@ class SimBridgeNode(Node):
         now = time.monotonic()
         rtf = (self.sim.time - self._rtf_sim) / max(now - self._rtf_wall, 1e-9)
         self._rtf_wall, self._rtf_sim = now, self.sim.time
-        extra = {} if self._hil is None else {
+        extra: dict[str, Any] = {} if self._hil is None else {
             "actuation": "can_emulator", "frames_served": self._hil.loop.frames,
             "dropped_steps": self._hil.loop.dropped_steps, "reply_send_errors": self._hil.loop.send_errors}
+        ages, self._target_ages = self._target_ages, []
+        if ages:
+            ms = 1e3 * np.array(ages)
+            extra.update(targets_received=len(ages), target_age_median_ms=f"{np.median(ms):.2f}",
+                         target_age_p99_ms=f"{np.percentile(ms, 99):.2f}", target_age_max_ms=f"{ms.max():.2f}")
         self.diag.report(_LEVEL[self.sim.state], f"{self.sim.state.value}, real-time factor {rtf:.2f}",
                          state=self.sim.state.value, sim_time=f"{self.sim.time:.3f}", real_time_factor=f"{rtf:.3f}",
                          **extra)
@@ -255,10 +307,11 @@ class SimBridgeNode(Node):
     def publish_sensors(self) -> None:
         t = self.sim.time
         stamp = messages.sim_stamp(t)
-        self._pubs["clock"].publish(messages.clock_msg(stamp))
-        if self._hil is not None and self.cfg.timing_mode == "realtime":
-            # the realtime can graph runs on wall time like the robot: stamp the sensors the way
-            # a hardware driver does (the estimator checks imu against joint_states stamps)
+        if "clock" in self._pubs:
+            self._pubs["clock"].publish(messages.clock_msg(stamp))
+        else:
+            # real time runs on wall time like the robot: stamp the sensors the way a hardware
+            # driver does (the estimator checks imu against joint_states stamps)
             stamp = self._wall_stamp()
         if "joint_states" in self._pubs:  # not with can_emulator: motor_bridge publishes them
             joints = self.sim.joint_state()
@@ -266,7 +319,7 @@ class SimBridgeNode(Node):
                 messages.joint_state_msg(joints, self.robot.joint_names, stamp, self._joint_msg)
             )
         self._pubs["imu/data"].publish(messages.imu_msg(self.sim.imu(), stamp, self._imu_msg))
-        if t + 1e-9 >= self._next_gt:
+        if t + 1e-9 >= self._next_gt and self._ground_truth_wanted():
             self._next_gt = t + 1.0 / self.cfg.ground_truth_rate
             gt = self.sim.ground_truth()
             self._pubs["ground_truth/odom"].publish(messages.odom_msg(gt, stamp))
@@ -275,6 +328,11 @@ class SimBridgeNode(Node):
         if self.cfg.record_path and t + 1e-9 >= self._next_record:
             self._next_record = t + _RECORD_PERIOD
             self._recorded.append((t, self.sim.data.qpos.copy()))
+
+    def _ground_truth_wanted(self) -> bool:
+        """Ground truth costs three messages per period: only when someone listens."""
+        return any(self._pubs[name].get_subscription_count() > 0
+                   for name in ("ground_truth/odom", "ground_truth/feet", "ground_truth/contacts"))
 
     def _report_state(self) -> None:
         now = (self.sim.state, self.sim.reason)
@@ -339,6 +397,9 @@ class SimBridgeNode(Node):
                 self._viewer.sync()
 
     def close(self) -> None:
+        thread, self._physics_thread = self._physics_thread, None
+        if thread is not None and thread.is_alive() and thread is not threading.current_thread():
+            thread.join(timeout=1.0)
         if self._hil is not None:
             self._hil.close()
         if self._viewer is not None:

@@ -54,6 +54,20 @@ class LoadedPolicy:
         with torch.inference_mode():
             return self.module(torch.as_tensor(obs, dtype=torch.float32)).numpy().astype(float)
 
+    def warm_up(self, calls: int = 20) -> float:
+        """Run `calls` forward passes on a zero observation; the last one's duration (s).
+        TorchScript's profiling executor optimises the graph during the first calls (tens of
+        ms each), so a control loop must not meet them on its first ticks."""
+        import time
+
+        obs = np.zeros((1, self.contract.observation_size), np.float32)
+        duration = 0.0
+        for _ in range(calls):
+            start = time.perf_counter()
+            self(obs)
+            duration = time.perf_counter() - start
+        return duration
+
     def joint_targets(self, actions: np.ndarray, robot: RobotConfig) -> np.ndarray:
         """q_des = clamp(q_ref + scale * clip(a)) to the joint limits (Sec. IV-B)."""
         a = np.clip(actions, -self.contract.action_clip, self.contract.action_clip)

@@ -9,10 +9,10 @@ from __future__ import annotations
 import numpy as np
 from geometry_msgs.msg import PoseArray, Twist
 from nav_msgs.msg import Odometry
-from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64MultiArray
 
 from humanoid_common import contract
+from humanoid_common.geometry import rotate_inverse
 from rl_locomotion_policy.observation import yaw_of
 
 
@@ -22,21 +22,19 @@ def _finite(name: str, values: np.ndarray) -> np.ndarray:
     return values
 
 
-def odom_arrays(msg: Odometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(position (3,), quaternion w, x, y, z (4,), linear velocity in odom (3,))."""
-    p, q, v = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist.linear
+def odom_arrays(msg: Odometry) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(position (3,), quaternion w, x, y, z (4,), linear velocity in odom (3,), angular
+    velocity in the BASE frame (3,)). The contract's odom twist is in the odom frame, so the
+    body rate the policy was trained on is R^T w_odom (the estimator publishes R w_gyro)."""
+    p, q, v, w = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist.linear, msg.twist.twist.angular
     pos = _finite("odom position", np.array([p.x, p.y, p.z]))
     quat = _finite("odom orientation", np.array([q.w, q.x, q.y, q.z]))
     norm = np.linalg.norm(quat)
     if not 0.9 < norm < 1.1:
         raise ValueError(f"odom orientation is not a unit quaternion (norm {norm:.3f})")
-    return pos, quat / norm, _finite("odom twist", np.array([v.x, v.y, v.z]))
-
-
-def imu_angular_velocity(msg: Imu) -> np.ndarray:
-    """Gyro rate in the IMU (= base) frame, rad/s."""
-    w = msg.angular_velocity
-    return _finite("imu angular velocity", np.array([w.x, w.y, w.z]))
+    quat = quat / norm
+    omega = _finite("odom angular velocity", np.array([w.x, w.y, w.z]))
+    return pos, quat, _finite("odom twist", np.array([v.x, v.y, v.z])), rotate_inverse(quat, omega)
 
 
 def pose_pair(msg: PoseArray, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -48,13 +46,16 @@ def pose_pair(msg: PoseArray, name: str) -> tuple[np.ndarray, np.ndarray]:
     return _finite(name, pos), yaw_of(_finite(name, quat))
 
 
-def gait_phase_value(msg: Float64MultiArray) -> float:
+def gait_phase_sample(msg: Float64MultiArray) -> tuple[float, float]:
+    """(stamp s, phase in [0, 1]) of a gait_phase message."""
     label = msg.layout.dim[0].label if msg.layout.dim else contract.GAIT_PHASE_LABEL
     fields = contract.decode_gait_phase(list(msg.data), label)
-    phase = fields["phase"]
+    phase, stamp = fields["phase"], fields["stamp"]
     if not (np.isfinite(phase) and 0.0 <= phase <= 1.0):
         raise ValueError(f"gait phase {phase} outside [0, 1]")
-    return phase
+    if not np.isfinite(stamp):
+        raise ValueError(f"gait phase stamp {stamp} is not finite")
+    return stamp, phase
 
 
 def planar_command(msg: Twist, max_speed: float) -> np.ndarray:

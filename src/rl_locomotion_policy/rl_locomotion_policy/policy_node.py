@@ -7,21 +7,35 @@ runs the exported policy after checking its contract against config/robot.yaml. 
 and safety live in runtime.PolicyRuntime; this node only moves messages. The velocity
 command the planner should use is republished gated on `policy/cmd_vel` (zero unless
 walking), and the graph remaps the planner's cmd_vel there.
+
+One tick per control period: with trigger gait_phase (the graph's) a control thread wakes
+on each gait_phase message, the last link of the chain sensors -> estimator -> planner,
+and takes the newest sample of every other input (humanoid_common.control_path); with
+trigger timer, a 100 Hz timer ticks. An input's age is its stamp's age on the node clock,
+and joint_targets carry the stamp of the period's sensor sample (gait_phase's, which is its
+odom's, which is its IMU sample's), so the bridge sees the whole loop's latency. A chain
+that stops (no gait_phase) is caught by a watchdog that trips to damping naming the input
+that went stale; before the first targets go out, missing or old inputs are waited for
+and named in the log once a second.
 """
 
 from __future__ import annotations
 
+import threading
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 from geometry_msgs.msg import Twist
 from rclpy.node import Node
+from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from humanoid_common import ros_io
+from humanoid_common.control_path import SampleReader, TriggerLoop, locked
 from humanoid_common.robot import load_robot_config
 from rl_locomotion_policy import messages
 from rl_locomotion_policy.contract import PolicyContractError
@@ -30,6 +44,10 @@ from rl_locomotion_policy.observation import RobotState, StepCommand
 from rl_locomotion_policy.runtime import INPUTS, Inputs, Mode, PolicyRuntime, SafetyLimits
 
 DEFAULT_POLICY = Path(__file__).resolve().parents[1] / "policies" / "walk" / "policy.pt"
+WARM_UP_CALLS = 20  # forward passes at load, before the node reports ready
+MIN_IDLE_PERIOD = 0.01  # s: shortest wait for gait_phase before the stopped chain is looked at
+GATED_CMD_PERIOD = 0.1  # s: policy/cmd_vel is republished this often (and on every change)
+STEPS_WAIT = 0.005  # s: a gait_phase waits this long for the desired_steps of its stamp
 
 
 def default_policy_path() -> Path:
@@ -50,33 +68,56 @@ class PolicyNode(Node):
         self.robot = load_robot_config()
         self.declare_parameter("policy_path", "")
         self.declare_parameter("autostart", "none")  # none | stand | walk
-        self.declare_parameter("trigger", "timer")  # timer (100 Hz) | gait_phase (lockstep)
+        self.declare_parameter("trigger", "timer")  # timer (100 Hz) | gait_phase (the chain)
         self.declare_parameter("max_input_age", 0.05)
         self.declare_parameter("cmd_timeout", 0.5)
         self.declare_parameter("max_speed", 2.0)
         self.diag = ros_io.Diagnostics(self, "policy")
+        self.lock = threading.Lock()
         self.runtime: PolicyRuntime | None = None
         self._load_policy()
         self._params_ok = self._validate_parameters()
         self.inputs = Inputs(received={})
         self._joint_index = {n: i for i, n in enumerate(self.robot.joint_names)}
-        self._latest: dict[str, Any] = {}
+        self._latest: dict[str, Any] = {}  # converted inputs
+        self._converted: dict[str, Any] = {}  # the message each conversion came from
         self._command = np.zeros(2)
         self._command_time = -np.inf
+        self._gated: tuple[float, float] | None = None
+        self._gated_time = -np.inf
+        self._last_tick = -np.inf  # s, node clock
         self._rejected = 0
         self._last_warn = 0.0
         self.pub_targets = ros_io.make_publisher(self, "joint_targets")
         self.pub_gated_cmd = self.create_publisher(Twist, "policy/cmd_vel", ros_io.topic_qos("cmd_vel"))
-        for topic in (*INPUTS, "cmd_vel"):
-            ros_io.make_subscription(self, topic, lambda msg, t=topic: self._on_message(t, msg))
+        self._readers = {topic: SampleReader(self, topic) for topic in INPUTS}
+        ros_io.make_subscription(self, "cmd_vel", locked(self.lock, self._on_cmd_vel))
         for name in ("stand", "walk", "damp", "reset"):
-            self.create_service(Trigger, f"policy/{name}", lambda req, res, n=name: self._on_request(n, res))
+            self.create_service(Trigger, f"policy/{name}",
+                                locked(self.lock, lambda req, res, n=name: self._on_request(n, res)))
         self._damp_client = self.create_client(Trigger, "bridge/damp")
+        self._loop: TriggerLoop | None = None
         if self.get_parameter("trigger").value == "timer":
-            self.create_timer(self.robot.policy_dt, self._tick)
+            self.create_timer(self.robot.policy_dt, locked(self.lock, self._tick))  # trips on stale input itself
+        else:
+            # no gait_phase for max_input_age: the idle handler trips on the stale input
+            idle = max(float(self.get_parameter("max_input_age").value), MIN_IDLE_PERIOD)
+            self._loop = TriggerLoop(self, [(self._readers["gait_phase"], self._on_gait_phase)], self.lock,
+                                     "policy", on_idle=self._watchdog, idle_period=idle)
         autostart = self.get_parameter("autostart").value
         if self.runtime and self._params_ok and autostart in ("stand", "walk"):
             self._change(*self.runtime.request(autostart))
+        if self._loop is not None:
+            self._loop.start()
+
+    def close(self) -> None:
+        """Stop the control thread (run_node calls this before destroying the node)."""
+        if self._loop is not None:
+            self._loop.stop()
+
+    def destroy_node(self) -> None:
+        self.close()  # the control thread waits on this node's subscriptions
+        super().destroy_node()
 
     # --- set-up ---------------------------------------------------------------------------
 
@@ -87,9 +128,11 @@ class PolicyNode(Node):
         except (PolicyContractError, FileNotFoundError) as err:
             self.diag.report("error", f"no policy loaded, staying idle and publishing nothing: {err}")
             return
+        forward = policy.warm_up(WARM_UP_CALLS)
         limits = SafetyLimits(max_input_age=float(self.get_parameter("max_input_age").value))
         self.runtime = PolicyRuntime(policy, self.robot, limits)
-        self.diag.report("ok", f"loaded policy {path} (commit {policy.contract.training_commit})")
+        self.diag.report("ok", f"loaded policy {path} (commit {policy.contract.training_commit}); "
+                               f"warmed up, forward pass {1e3 * forward:.2f} ms")
 
     def _validate_parameters(self) -> bool:
         problems = []
@@ -115,40 +158,62 @@ class PolicyNode(Node):
             self._last_warn = time.monotonic()
             self.get_logger().warning(f"{text} (rejected so far: {self._rejected})")
 
-    def _on_message(self, topic: str, msg: Any) -> None:
+    def _on_cmd_vel(self, msg: Twist) -> None:
         try:
-            value = self._convert(topic, msg)
+            self._command = messages.planar_command(msg, float(self.get_parameter("max_speed").value))
+        except ValueError as err:
+            self._warn(f"rejected cmd_vel: {err}")
+            return
+        self._command_time = self._now()
+
+    def _on_gait_phase(self, msg: Any) -> None:
+        """Control thread: the planner's tick; its desired_steps (published just before) first."""
+        steps = self._readers["desired_steps"]
+        try:
+            stamp, _ = messages.gait_phase_sample(msg)
+        except (ValueError, KeyError, IndexError):
+            stamp = None  # _refresh rejects it with the reason
+        if stamp is not None:
+            newest = steps.latest()
+            if (newest is None or ros_io.stamp_to_sec(newest.header.stamp) < stamp - 1e-9) and steps.wait(STEPS_WAIT):
+                steps.latest()
+        self._tick()
+
+    def _refresh(self, topic: str) -> None:
+        """Convert the newest sample of an input once; a rejected one keeps the last valid."""
+        msg = self._readers[topic].latest()
+        if msg is None or msg is self._converted.get(topic):
+            return
+        self._converted[topic] = msg
+        try:
+            value, stamp = self._convert(topic, msg)
         except (ValueError, KeyError, IndexError) as err:
             self._warn(f"rejected {topic}: {err}")
             return
-        if topic == "cmd_vel":
-            self._command, self._command_time = value, self._now()
-            return
         self._latest[topic] = value
-        self.inputs.received[topic] = self._now()
-        if topic == "gait_phase" and self.get_parameter("trigger").value == "gait_phase":
-            self._tick()
+        self.inputs.received[topic] = stamp
 
-    def _convert(self, topic: str, msg: Any) -> Any:
+    def _convert(self, topic: str, msg: Any) -> tuple[Any, float]:
+        """(converted value, stamp s) of an input message."""
+        if topic == "gait_phase":
+            stamp, phase = messages.gait_phase_sample(msg)
+            return phase, stamp
+        stamp = ros_io.stamp_to_sec(msg.header.stamp)
         if topic == "joint_states":
             size = self.robot.num_joints
             return (ros_io.joint_vector(msg, "position", self._joint_index, size),
-                    ros_io.joint_vector(msg, "velocity", self._joint_index, size))
-        if topic == "imu/data":
-            return messages.imu_angular_velocity(msg)
+                    ros_io.joint_vector(msg, "velocity", self._joint_index, size)), stamp
         if topic == "odom":
-            return messages.odom_arrays(msg)
-        if topic in ("feet", "desired_steps"):
-            return messages.pose_pair(msg, topic)
-        if topic == "gait_phase":
-            return messages.gait_phase_value(msg)
-        return messages.planar_command(msg, float(self.get_parameter("max_speed").value))
+            return messages.odom_arrays(msg), stamp
+        return messages.pose_pair(msg, topic), stamp  # feet, desired_steps
 
     def _assemble(self) -> None:
+        for topic in INPUTS:
+            self._refresh(topic)
         if not all(k in self._latest for k in INPUTS):
             return
-        (q, qd), gyro = self._latest["joint_states"], self._latest["imu/data"]
-        pos, quat, vel = self._latest["odom"]
+        q, qd = self._latest["joint_states"]
+        pos, quat, vel, gyro = self._latest["odom"]
         feet, feet_yaw = self._latest["feet"]
         steps, steps_yaw = self._latest["desired_steps"]
         self.inputs.state = RobotState(
@@ -168,19 +233,43 @@ class PolicyNode(Node):
     def _tick(self) -> None:
         if self.runtime is None:
             return
-        walking = self.runtime.mode is Mode.WALKING
-        gated = Twist()
-        gated.linear.x, gated.linear.y = (float(v) for v in (self._current_command() if walking else np.zeros(2)))
-        self.pub_gated_cmd.publish(gated)
+        now = self._now()
+        self._last_tick = now
+        self._publish_gated_command(now)
         self._assemble()
-        decision = self.runtime.step(self.inputs, self._now())
+        decision = self.runtime.step(self.inputs, now)
         if decision.transition:
             old, new, reason = decision.transition
             self._report_transition(old, new, reason)
+        if decision.waiting_for:
+            self.get_logger().info(f"{self.runtime.mode.value}: waiting for {', '.join(decision.waiting_for)}",
+                                   throttle_duration_sec=1.0)
         if decision.q_des is not None:
             msg = JointState(name=list(self.robot.joint_names), position=[float(v) for v in decision.q_des])
-            msg.header.stamp = self.get_clock().now().to_msg()
+            # the control period's sensor instant (gait_phase <- odom <- IMU sample): the bridge
+            # sees the whole loop's latency, and lockstep paces physics by it
+            msg.header.stamp = Time(nanoseconds=round(self.inputs.received["gait_phase"] * 1e9)).to_msg()
             self.pub_targets.publish(msg)
+
+    def _publish_gated_command(self, now: float) -> None:
+        """The planner's command: zero unless walking; on change and every GATED_CMD_PERIOD."""
+        assert self.runtime is not None
+        walking = self.runtime.mode is Mode.WALKING
+        vx, vy = (float(v) for v in (self._current_command() if walking else np.zeros(2)))
+        if (vx, vy) == self._gated and now - self._gated_time < GATED_CMD_PERIOD:
+            return
+        self._gated, self._gated_time = (vx, vy), now
+        gated = Twist()
+        gated.linear.x, gated.linear.y = vx, vy
+        self.pub_gated_cmd.publish(gated)
+
+    def _watchdog(self) -> None:
+        """A chain that stopped ticking the policy: tick once, which trips on the stale input."""
+        if self.runtime is None or self.runtime.mode not in (Mode.STANDING, Mode.WALKING):
+            return
+        limit = self.runtime.limits.max_input_age
+        if self._now() - self._last_tick > limit and self.inputs.received:
+            self._tick()
 
     def _change(self, ok: bool, text: str, change: tuple[Mode, Mode] | None) -> None:
         if ok and change:
@@ -203,6 +292,8 @@ class PolicyNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
+    # one thread: a 52-256-10 MLP gains nothing from two, and idle OpenMP workers spin
+    torch.set_num_threads(1)
     ros_io.run_node(PolicyNode, args)
 
 

@@ -2,7 +2,10 @@
 
 States: idle -> standing (policy stepping in place, zero command) -> walking (cmd_vel);
 any state -> damping on a safety trip (stale input, NaN in the observation or the action,
-a fall) or on request; damping stays until reset (-> idle). Idle and damping publish no
+a fall) or on request; damping stays until reset (-> idle). Start-up cannot trip on age:
+until the first targets of a standing or walking spell go out, inputs that are missing or
+older than the limit make the runtime wait (and say for what); from then on a stale input
+trips, since targets that stop are what the bridges' watchdogs damp on. Idle and damping publish no
 targets: the bridges go to joint damping when targets stop (100 ms watchdog), and the node
 also asks the bridge to damp.
 """
@@ -35,7 +38,9 @@ TRANSITIONS: dict[str, dict[Mode, Mode]] = {
     "reset": {Mode.DAMPING: Mode.IDLE},
 }
 
-INPUTS = ("joint_states", "imu/data", "odom", "feet", "desired_steps", "gait_phase")
+# The base's angular velocity comes from odom (the estimator's R w_body, exact up to
+# rounding: humanoid_common.contract), so the policy needs no 500 Hz imu/data stream.
+INPUTS = ("joint_states", "odom", "feet", "desired_steps", "gait_phase")
 
 
 @dataclass(frozen=True)
@@ -67,6 +72,7 @@ class PolicyRuntime:
         self.robot = robot
         self.limits = limits or SafetyLimits()
         self.mode = Mode.IDLE
+        self.flowing = False  # targets have gone out since the robot last stood or walked
 
     def request(self, name: str) -> tuple[bool, str, tuple[Mode, Mode] | None]:
         """Apply a service request; (accepted, message, (from, to) or None)."""
@@ -76,10 +82,12 @@ class PolicyRuntime:
         if self.mode not in table:
             return False, f"cannot {name} from {self.mode.value}", None
         old, self.mode = self.mode, table[self.mode]
+        if self.mode not in (Mode.STANDING, Mode.WALKING):
+            self.flowing = False
         return True, f"{old.value} -> {self.mode.value}", (old, self.mode)
 
     def _trip(self, reason: str) -> Decision:
-        old, self.mode = self.mode, Mode.DAMPING
+        old, self.mode, self.flowing = self.mode, Mode.DAMPING, False
         return Decision(None, (old, Mode.DAMPING, reason))
 
     def step(self, inputs: Inputs, now: float) -> Decision:
@@ -90,11 +98,13 @@ class PolicyRuntime:
         missing = tuple(name for name in INPUTS if name not in received)
         if missing or inputs.state is None or inputs.command is None:
             return Decision(None, waiting_for=missing or ("state",))
-        for name in INPUTS:
-            age = now - received[name]
-            if age > self.limits.max_input_age:
-                limit_ms = 1e3 * self.limits.max_input_age
-                return self._trip(f"stale input {name}: {1e3 * age:.0f} ms old (limit {limit_ms:.0f} ms)")
+        stale = [(name, now - received[name]) for name in INPUTS if now - received[name] > self.limits.max_input_age]
+        if stale and not self.flowing:
+            return Decision(None, waiting_for=tuple(f"{n} ({1e3 * age:.0f} ms old)" for n, age in stale))
+        if stale:
+            name, age = stale[0]
+            limit_ms = 1e3 * self.limits.max_input_age
+            return self._trip(f"stale input {name}: {1e3 * age:.0f} ms old (limit {limit_ms:.0f} ms)")
         state, command = inputs.state, inputs.command
         height = float(state.base_pos[0, 2] - (0.0 if state.ground_height is None else state.ground_height[0]))
         fell = fall_reason(state.base_quat[0], height, self.limits.max_tilt, self.limits.min_base_height)
@@ -108,4 +118,5 @@ class PolicyRuntime:
         action = self.policy(obs)
         if not np.all(np.isfinite(action)):
             return self._trip("non-finite action")
+        self.flowing = True
         return Decision(self.policy.joint_targets(action, self.robot)[0])

@@ -3,7 +3,10 @@
 Subscribes imu/data (one filter update per sample), joint_states (mapped by name; each IMU
 sample is paired with the joint sample of its stamp, waiting up to joint_wait of wall time
 for it, see inputs.ImuJointPairing) and gait_phase (the newest stamped before the IMU
-sample); publishes odom, feet and diagnostics; serves estimator/reset.
+sample); publishes feet then odom (the planner's trigger) at publish_rate, stamped with the
+IMU sample they estimate, and diagnostics; serves estimator/reset.
+Control path (humanoid_common.control_path): a thread wakes on each IMU sample and takes
+the joint and gait samples that came with it; services and timers stay on the executor.
 All estimation lives in the pure core (estimator.py, kalman.py, kinematics.py, trust.py).
 
 Frames and conventions (humanoid_common.contract):
@@ -30,6 +33,7 @@ Frames and conventions (humanoid_common.contract):
 from __future__ import annotations
 
 import math
+import threading
 from typing import Any
 
 import numpy as np
@@ -41,13 +45,13 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from humanoid_common import contract
+from humanoid_common.control_path import SampleReader, TriggerLoop, locked
 from humanoid_common.geometry import quat_to_matrix
 from humanoid_common.robot import load_robot_config
 from humanoid_common.ros_io import (
     Diagnostics,
     joint_vector,
     make_publisher,
-    make_subscription,
     run_node,
     stamp_to_sec,
 )
@@ -68,6 +72,7 @@ NODE_PARAMETERS: dict[str, float] = {
     "imu_timeout": 0.05,
     "joint_timeout": 0.05,
     "joint_wait": 0.005,
+    "publish_rate": 100.0,
     "gait_phase_timeout": 0.2,
     "gait_phase_max_extrapolation": 0.05,
     "max_stamp_age": 0.5,
@@ -79,7 +84,10 @@ NODE_PARAMETERS: dict[str, float] = {
     "ground_height": 0.0,
     "contact_blend_width": 0.003,
 }
-WATCHDOG_PERIOD = 0.01  # s: how often the IMU timeout is checked
+# Odometry is published once per control period (the planner's and the policy's 100 Hz),
+# on the first IMU sample at or after each multiple of 1 / publish_rate; stamps may come up
+# to this early (a driver stamping at publish time jitters by less; samples are 2 ms apart).
+PUBLISH_SLACK = 0.001  # s
 # Reader queues of imu/data and joint_states: a node starved for a few ms filters the
 # backlog in order instead of skipping samples (the contract's sensor QoS keeps 1).
 SENSOR_QUEUE = 10
@@ -174,28 +182,31 @@ class StateEstimatorNode(Node):
         self._feet_pub = make_publisher(self, "feet")
         self._summary_pub = make_publisher(self, "diagnostics")
         self._diag = Diagnostics(self, "estimator")
-        # Created context first: rclpy's executor serves the ready subscriptions of one wait
-        # in creation order, so a gait phase and a joint sample that arrived with an IMU
-        # sample are taken before it (a replayed bag delivers them in bursts).
-        make_subscription(self, "gait_phase", self._on_gait_phase)
-        make_subscription(self, "joint_states", self._on_joints, depth=SENSOR_QUEUE)
-        make_subscription(self, "imu/data", self._on_imu, depth=SENSOR_QUEUE)
-        self.create_service(Trigger, "estimator/reset", self._on_reset)
-        self.create_timer(WATCHDOG_PERIOD, self._watchdog)
-        # The wait for a joint sample in transit is a wall-time matter. On the node clock a
-        # replayed bag's /clock, served before a joint sample that had arrived, released
-        # its IMU sample with the previous joint sample (a test's replay was 0.013 m/s off).
-        # Armed only while an IMU sample is held (a polling timer woke the node 200 times a
-        # second for nothing), so it fires joint_wait after the sample arrived.
+        self._next_publish: float | None = None  # s, IMU stamp from which the next odom is due
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._late_imu_timer = self.create_timer(self._p["joint_wait"], self._release_late_imu, clock=self._steady,
-                                                 autostart=False)
-        self.create_timer(1.0 / contract.DIAGNOSTICS_RATE, self._publish_summary)
+        self.lock = threading.Lock()
+        self._gait_reader = SampleReader(self, "gait_phase", depth=GAIT_HISTORY)
+        self._joint_reader = SampleReader(self, "joint_states", depth=SENSOR_QUEUE)
+        imu_reader = SampleReader(self, "imu/data", depth=SENSOR_QUEUE)
+        self.create_service(Trigger, "estimator/reset", locked(self.lock, self._on_reset))
+        self._loop = TriggerLoop(self, [(imu_reader, self._on_imu_sample)], self.lock, "estimator",
+                                 on_idle=self._watchdog, idle_period=self._p["imu_timeout"])
+        self.create_timer(1.0 / contract.DIAGNOSTICS_RATE, locked(self.lock, self._publish_summary))
+        self._loop.start()
+        rate = self._p["publish_rate"]
         self.get_logger().info(
             f"state estimator ready: imu/data + joint_states + gait_phase -> odom, feet "
-            f"(imu_timeout {self._p['imu_timeout']} s, contact point {self._contact_point}, "
-            f"contact check {self._p['contact_height_threshold']} m)"
+            f"({f'{rate:g} Hz' if rate > 0 else 'every IMU sample'}, imu_timeout {self._p['imu_timeout']} s, "
+            f"contact point {self._contact_point}, contact check {self._p['contact_height_threshold']} m)"
         )
+
+    def close(self) -> None:
+        """Stop the control thread (run_node calls this before destroying the node)."""
+        self._loop.stop()
+
+    def destroy_node(self) -> None:
+        self.close()  # the control thread waits on this node's subscriptions
+        super().destroy_node()
 
     # --- parameters ----------------------------------------------------------------------
     def _declare_parameters(self) -> dict[str, float]:
@@ -210,6 +221,8 @@ class StateEstimatorNode(Node):
         for key in ("imu_timeout", "joint_timeout", "joint_wait", "gait_phase_timeout", "trust_window"):
             if not values[key] > 0.0:
                 raise ValueError(f"parameter {key} must be > 0, got {values[key]}")
+        if not values["publish_rate"] >= 0.0:
+            raise ValueError(f"parameter publish_rate must be >= 0 (0: every IMU sample), got {values['publish_rate']}")
         return values
 
     def _config(self) -> EstimatorConfig:
@@ -266,7 +279,6 @@ class StateEstimatorNode(Node):
             return
         for sample in self._pairing.add_joints(stamp, (q, qd)):
             self._filter(sample, self._now())
-        self._arm_late_imu_timer()
 
     def _on_gait_phase(self, msg: Any) -> None:
         label = msg.layout.dim[0].label if msg.layout.dim else contract.GAIT_PHASE_LABEL
@@ -283,6 +295,25 @@ class StateEstimatorNode(Node):
             self._gaits.clear()  # the planner's clock went back (a simulator reset): start again
         self._gaits.add(fields["stamp"], fields)
 
+    def _on_imu_sample(self, msg: Any) -> None:
+        """Control thread, one IMU sample: first the gait and joint samples that came with
+        it, then the sample itself; a sample whose joint sample is still in transit waits
+        for it up to joint_wait (wall time), then takes the newest before it."""
+        for gait in self._gait_reader.take_all():
+            self._on_gait_phase(gait)
+        for joints in self._joint_reader.take_all():
+            self._on_joints(joints)
+        self._on_imu(msg)
+        deadline = self._steady_now() + self._p["joint_wait"]
+        while self._pairing.holding:
+            remaining = deadline - self._steady_now()
+            if remaining <= 0.0 or not self._joint_reader.wait(remaining):
+                break
+            for joints in self._joint_reader.take_all():
+                self._on_joints(joints)
+        for sample in self._pairing.release_held():
+            self._filter(sample, self._now())
+
     def _on_imu(self, msg: Any) -> None:
         now, stamp = self._now(), stamp_to_sec(msg.header.stamp)
         quat, gyro, accel = imu_vectors(msg)
@@ -294,7 +325,6 @@ class StateEstimatorNode(Node):
         self._last_imu_stamp, self._last_imu_rx = stamp, now
         for sample in self._pairing.add_imu(stamp, msg, self._steady_now()):
             self._filter(sample, now)
-        self._arm_late_imu_timer(new_sample=True)
 
     def _filter(self, sample: PairedImu[Any, tuple[np.ndarray, np.ndarray]], now: float) -> None:
         """One filter update from an accepted IMU sample and its joint sample."""
@@ -327,25 +357,28 @@ class StateEstimatorNode(Node):
                               definiteness_repairs=health.definiteness_repairs, resets=health.resets)
         was = self.state
         self._set_state("running", "ok", "estimating" if was == "waiting" else f"estimating again after {was}")
+        self._last = est
+        if not self._publish_due(stamp):
+            return
+        # feet first: the planner wakes on odom and takes the feet of the same stamp
+        self._feet_pub.publish(feet_poses(est, msg.header.stamp))
         self._odom_pub.publish(odometry(est, msg.header.stamp,
                                         imu_covariance(msg.orientation_covariance, self._p["orientation_variance"]),
                                         imu_covariance(msg.angular_velocity_covariance,
                                                        self._p["angular_velocity_variance"])))
-        self._feet_pub.publish(feet_poses(est, msg.header.stamp))
-        self._last = est
 
-    def _arm_late_imu_timer(self, new_sample: bool = False) -> None:
-        """Start the wait for a newly held IMU sample; stop it once nothing is held."""
-        if not self._pairing.holding:
-            self._late_imu_timer.cancel()
-        elif new_sample or self._late_imu_timer.is_canceled():
-            self._late_imu_timer.reset()
-
-    def _release_late_imu(self) -> None:
-        """The held IMU sample whose joint sample has not come within joint_wait (wall)."""
-        for sample in self._pairing.release_due(self._steady_now()):
-            self._filter(sample, self._now())
-        self._arm_late_imu_timer()
+    def _publish_due(self, stamp: float) -> bool:
+        """Is this sample the first at or after the next multiple of the publish period?"""
+        rate = self._p["publish_rate"]
+        if rate <= 0.0:
+            return True
+        period = 1.0 / rate
+        due = self._next_publish
+        if due is not None and stamp < due - PUBLISH_SLACK:
+            return False
+        # next period on the grid; after a gap (or the first sample) the grid restarts here
+        self._next_publish = due + period if due is not None and stamp < due + period else stamp + period
+        return True
 
     def _watchdog(self) -> None:
         if self._last_imu_rx is None or self.state in ("imu_timeout", "waiting"):
@@ -357,7 +390,7 @@ class StateEstimatorNode(Node):
             # sample would otherwise be rejected as out of order for ever
             self._last_imu_stamp = self._last_filtered_stamp = None
             self._pairing.clear()
-            self._arm_late_imu_timer()
+            self._next_publish = None
             self._set_state("imu_timeout", "error", f"no valid imu/data for {silent * 1e3:.0f} ms: not publishing")
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:

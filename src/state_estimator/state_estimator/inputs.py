@@ -163,6 +163,10 @@ class ImuJointPairing(Generic[S, T]):
             return self._release()
         return []
 
+    def release_held(self) -> list[PairedImu[S, T]]:
+        """The held IMU sample now, however long it waited (the caller waited for its joints)."""
+        return self._release()
+
     def clear(self) -> None:
         """Forget the joint history and the held sample (after a clock restart)."""
         self.joints.clear()

@@ -1,0 +1,245 @@
+"""The whole graph in real time under a command script, timed hop by hop from outside.
+
+Used by scripts/bench_closed_loop.py (figures) and the real-time test (assertions). The
+graph is started with `launch_graph` (each node its own process); a probe drives cmd_vel
+and reads, without joining the control chain, the chain's outputs. Every message of one
+control period carries the stamp of the sensor sample it came from (odom, feet: the IMU
+sample, which shares its stamp with the joint_states sample of the same instant;
+desired_steps, gait_phase: the odom they were planned on; joint_targets: the gait_phase of
+their tick), and the middleware reports when each was written (`source_timestamp`, system
+clock), so each figure is the time from the sensor sample to a stage's output:
+
+  sensor -> estimator out   odom written - its stamp
+  sensor -> planner out     gait_phase written - its stamp
+  sensor -> policy out      joint_targets written - their stamp (the loop's latency; the
+                            policy takes the newest joint_states, which may be a sample newer)
+
+On wall time (real time) stamps and source timestamps share the system clock. The probe
+wakes every PROBE_PERIOD and takes what queued, so it costs the loop a reader per topic
+and no executor pass per message. The bridge's own receipt of the targets is its
+diagnostics' `target_age_*` (sim bridge) figure.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+CLK_TCK = os.sysconf("SC_CLK_TCK")
+PROBE_PERIOD = 0.05  # s between the probe's passes over its readers
+READER_DEPTH = 400  # messages a probe reader keeps between passes (100 Hz x PROBE_PERIOD, with room)
+START_TIMEOUT = 120.0  # s for the graph to start and the robot to be released
+
+
+@dataclass(frozen=True)
+class Segment:
+    """From `start` s of the script on, cmd_vel (vx, vy) m/s in the odom frame."""
+
+    start: float
+    velocity: tuple[float, float]
+
+
+def walk_script(duration: float) -> tuple[Segment, ...]:
+    """Stand, 0.5 m/s, 1.0 m/s, a 90-degree turn to the left at 0.5 m/s, stop; the phases
+    scale with duration (60 s: 6 s standing, 15 s at 0.5, 15 s at 1.0, 15 s turning, 9 s stop)."""
+    d = duration / 60.0
+    angles = [math.pi / 2 * k / 10 for k in range(11)]
+    turn = [Segment(d * (36 + 1.5 * k), (0.5 * math.cos(a), 0.5 * math.sin(a))) for k, a in enumerate(angles)]
+    return (Segment(0.0, (0.0, 0.0)), Segment(6 * d, (0.5, 0.0)), Segment(21 * d, (1.0, 0.0)), *turn,
+            Segment(51 * d, (0.0, 0.0)))
+
+
+def command_at(script: Sequence[Segment], t: float) -> tuple[float, float]:
+    """The command of the last segment started at or before t."""
+    current = script[0].velocity
+    for segment in script:
+        if segment.start <= t + 1e-9:
+            current = segment.velocity
+    return current
+
+
+@dataclass
+class HopTimes:
+    """Latencies (ms) of one hop and how many messages it covered."""
+
+    values: list[float] = field(default_factory=list)
+
+    def summary(self) -> str:
+        if not self.values:
+            return "no samples"
+        v = np.array(self.values)
+        return f"median {np.median(v):.2f} ms, p99 {np.percentile(v, 99):.2f} ms, max {v.max():.1f} ms ({len(v)})"
+
+
+@dataclass
+class RunReport:
+    seconds: float = 0.0  # measured window, wall s
+    targets: int = 0  # joint_targets written in the window
+    trips: list[str] = field(default_factory=list)  # damping, falls, stale-input trips (diagnostics)
+    fell: bool = False
+    distance: float = 0.0  # m, odom x-y path length in the window
+    hops: dict[str, HopTimes] = field(default_factory=dict)
+    cpu: dict[str, float] = field(default_factory=dict)  # node -> share of one core
+    bridge: dict[str, str] = field(default_factory=dict)  # the bridge's last timing diagnostics
+    load_average: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def tick_rate(self) -> float:
+        return self.targets / self.seconds if self.seconds > 0 else 0.0
+
+    def lines(self) -> list[str]:
+        out = [f"window {self.seconds:.1f} s: {self.targets} joint_targets = {self.tick_rate:.1f} Hz; "
+               f"trips {len(self.trips)}{': ' + '; '.join(self.trips) if self.trips else ''}; "
+               f"fell {self.fell}; odom path {self.distance:.2f} m"]
+        for name, hop in self.hops.items():
+            out.append(f"{name:<44} {hop.summary()}")
+        for name, share in self.cpu.items():
+            out.append(f"CPU {name:<16} {100 * share:5.1f} % of one core")
+        out.append(f"CPU {'all nodes':<16} {100 * sum(self.cpu.values()):5.1f} % of one core")
+        for key, value in self.bridge.items():
+            out.append(f"bridge {key}: {value}")
+        la = self.load_average
+        out.append(f"load average {la[0]:.2f} {la[1]:.2f} {la[2]:.2f} ({os.cpu_count()} cores)")
+        return out
+
+
+def cpu_seconds(pid: int) -> float:
+    """utime + stime of a process, s (fields 14 and 15 of /proc/<pid>/stat)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / CLK_TCK  # fields after "(comm)" start at field 3
+
+
+def node_pids(log: Path) -> dict[str, int]:
+    """{node: pid} from the launcher's 'started NAME: ... (pid N)' lines."""
+    text = log.read_text(encoding="utf-8", errors="replace")
+    return {m.group(1): int(m.group(2)) for m in re.finditer(r"started (\S+): .* \(pid (\d+)\)", text)}
+
+
+def _stamp(msg: object) -> float:
+    stamp = msg.header.stamp  # type: ignore[attr-defined]
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+class _Probe:
+    """cmd_vel out; chain outputs and diagnostics in, taken in passes."""
+
+    HOPS = ("sensor -> estimator out (odom written)", "sensor -> planner out (gait_phase written)",
+            "sensor -> policy out (joint_targets written)")
+
+    def __init__(self, domain_id: int) -> None:
+        from geometry_msgs.msg import Twist
+
+        from humanoid_common import ros_io
+        from humanoid_common.control_path import SampleReader
+        from humanoid_common.testing import RosProbe
+
+        self.ros = RosProbe(domain_id, "realtime_probe")
+        node = self.ros.node
+        self.cmd = node.create_publisher(Twist, "cmd_vel", ros_io.topic_qos("cmd_vel"))
+        self.twist = Twist
+        self.readers = {t: SampleReader(node, t, depth=READER_DEPTH) for t in ("odom", "gait_phase", "joint_targets")}
+        ros_io.make_subscription(node, "diagnostics", self._on_diag, depth=100)
+        self.counting = False
+        self.report = RunReport(hops={h: HopTimes() for h in self.HOPS})
+        self._last_xy: np.ndarray | None = None
+        self.released = False
+
+    def _on_diag(self, msg: object) -> None:
+        for status in msg.status:  # type: ignore[attr-defined]
+            values = {kv.key: kv.value for kv in status.values}
+            text = f"{status.hardware_id}: {status.message}"
+            if "released" in status.message:
+                self.released = True
+            if not self.counting:
+                continue
+            if "-> damping" in status.message or status.message.startswith(("fallen", "damping")):
+                self.report.trips.append(text)
+            if status.message.startswith("fallen"):
+                self.report.fell = True
+            if "target_age_median_ms" in values:
+                self.report.bridge = {k: v for k, v in values.items() if k.startswith(("target_age", "real_time"))}
+
+    def send(self, velocity: tuple[float, float]) -> None:
+        msg = self.twist()
+        msg.linear.x, msg.linear.y = velocity
+        self.cmd.publish(msg)
+
+    def drain(self) -> None:
+        """Take everything queued since the last pass; record hops while counting."""
+        from humanoid_common.contract import decode_gait_phase
+
+        for msg, info in self.readers["odom"].take_all_info():
+            stamp = _stamp(msg)
+            p = msg.pose.pose.position  # type: ignore[attr-defined]
+            xy = np.array([p.x, p.y])
+            if self.counting:
+                self.report.hops[self.HOPS[0]].values.append(1e3 * (info["source_timestamp"] * 1e-9 - stamp))
+                if self._last_xy is not None:
+                    self.report.distance += float(np.linalg.norm(xy - self._last_xy))
+            self._last_xy = xy
+        for msg, info in self.readers["gait_phase"].take_all_info():
+            stamp = decode_gait_phase(list(msg.data))["stamp"]  # type: ignore[attr-defined]
+            if self.counting:
+                self.report.hops[self.HOPS[1]].values.append(1e3 * (info["source_timestamp"] * 1e-9 - stamp))
+        for msg, info in self.readers["joint_targets"].take_all_info():
+            if self.counting:
+                self.report.targets += 1
+                self.report.hops[self.HOPS[2]].values.append(1e3 * (info["source_timestamp"] * 1e-9 - _stamp(msg)))
+
+    def close(self) -> None:
+        self.ros.close()
+
+
+def run_graph(domain_id: int, seconds: float, launch_args: Sequence[str] = (), log: Path | None = None,
+              settle: float = 2.0) -> RunReport:
+    """Start the graph, wait for the release, drive walk_script(seconds) and measure it."""
+    from humanoid_common.testing import ros_env
+
+    log = log or Path(f"/tmp/realtime_run_{domain_id}.log")
+    with open(log, "w", encoding="utf-8") as out:
+        launcher = subprocess.Popen([sys.executable, "-m", "humanoid_common.launcher", *launch_args], stdout=out,
+                                    stderr=subprocess.STDOUT, env=ros_env(domain_id), start_new_session=True)
+    probe = _Probe(domain_id)
+    script = walk_script(seconds)
+    try:
+        end = time.monotonic() + START_TIMEOUT
+        while not probe.released:
+            if time.monotonic() > end or launcher.poll() is not None:
+                raise RuntimeError(f"the graph did not release the robot within {START_TIMEOUT:.0f} s (log: {log})")
+            probe.ros.spin_for(PROBE_PERIOD)
+            probe.drain()
+        probe.ros.spin_for(settle)
+        probe.drain()
+        pids = node_pids(log)
+        cpu0 = {n: cpu_seconds(p) for n, p in pids.items()}
+        probe.counting = True
+        start = time.monotonic()
+        while (t := time.monotonic() - start) < seconds:
+            probe.send(command_at(script, t))
+            probe.ros.spin_for(PROBE_PERIOD)
+            probe.drain()
+            if launcher.poll() is not None:
+                raise RuntimeError(f"the graph stopped during the run (log: {log})")
+        probe.report.seconds = time.monotonic() - start
+        probe.report.cpu = {n: (cpu_seconds(p) - cpu0[n]) / probe.report.seconds for n, p in pids.items()}
+        probe.report.load_average = os.getloadavg()
+        probe.counting = False
+        return probe.report
+    finally:
+        probe.close()
+        launcher.send_signal(signal.SIGINT)
+        try:
+            launcher.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            os.killpg(launcher.pid, signal.SIGKILL)
+            launcher.wait()
