@@ -54,4 +54,6 @@ nodes:
     package: rl_locomotion_policy
     executable: policy
     params: [rl_locomotion_policy.yaml]
-    ground_truth_remaps: {odom: ground_truth/odom, feet: ground_truth/feet}
+    # the estimator's joint sample of each odom (100 Hz) rather than every 500 Hz sample
+    remaps: {joint_states: estimator/joint_states}
+    ground_truth_remaps: {odom: ground_truth/odom, feet: ground_truth/feet, joint_states: joint_states}

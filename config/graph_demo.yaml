@@ -69,4 +69,6 @@ nodes:
     executable: policy
     params: [rl_locomotion_policy.yaml]
     parameters: {autostart: none, trigger: gait_phase}
-    ground_truth_remaps: {odom: ground_truth/odom, feet: ground_truth/feet}
+    # the estimator's joint sample of each odom (100 Hz) rather than every 500 Hz sample
+    remaps: {joint_states: estimator/joint_states}
+    ground_truth_remaps: {odom: ground_truth/odom, feet: ground_truth/feet, joint_states: joint_states}

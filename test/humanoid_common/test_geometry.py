@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+import pytest
 
 from humanoid_common.geometry import (
+    cross,
     fall_reason,
     gravity_fall_reason,
     projected_gravity,
@@ -77,3 +79,11 @@ def test_quat_to_matrix_normalises_its_input() -> None:
     expected = np.empty(9)
     mujoco.mju_quat2Mat(expected, quat / np.linalg.norm(quat))
     np.testing.assert_allclose(quat_to_matrix(quat * 3.0), expected.reshape(3, 3))
+
+
+@pytest.mark.parametrize(("shape_a", "shape_b"), [((3,), (3,)), ((5, 3), (5, 3)), ((4, 1, 3), (4, 7, 3))])
+def test_cross_is_numpys_cross_product_with_broadcasting(shape_a: tuple[int, ...], shape_b: tuple[int, ...]) -> None:
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=shape_a), rng.normal(size=shape_b)
+    np.testing.assert_allclose(cross(a, b), np.cross(a, b), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(cross(np.array([1.0, 0, 0]), np.array([0, 1.0, 0])), [0, 0, 1.0])  # x × y = z

@@ -48,6 +48,7 @@ TOPICS: dict[str, Topic] = {
         Topic("joint_targets", "sensor_msgs/msg/JointState", QOS_COMMAND, "policy", "q_des per joint (position field, joint space, named)"),
         Topic("odom", "nav_msgs/msg/Odometry", QOS_SENSOR, "state_estimator", "estimated base pose and twist, frame odom -> base_link, twist in odom frame"),
         Topic("feet", "geometry_msgs/msg/PoseArray", QOS_SENSOR, "state_estimator", "sole poses [right, left] in odom"),
+        Topic("estimator/joint_states", "sensor_msgs/msg/JointState", QOS_SENSOR, "state_estimator", "the joint sample fused into each odom, at odom's rate and stamp: the control chain's joint state"),
         Topic("desired_steps", "geometry_msgs/msg/PoseArray", QOS_COMMAND, "footstep_planner", "desired step poses [right, left] in odom"),
         Topic("gait_phase", "std_msgs/msg/Float64MultiArray", QOS_COMMAND, "footstep_planner", "gait clock, fields GAIT_PHASE_FIELDS"),
         Topic("planner/markers", "visualization_msgs/msg/MarkerArray", QOS_COMMAND, "footstep_planner", "RViz markers of steps and ICP"),

@@ -14,21 +14,29 @@ FALL_MAX_TILT = 0.7  # |projected gravity x| or |y| at or above this is a fall
 FALL_MIN_BASE_HEIGHT = 0.3  # m, base height above the ground below this is a fall
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (broadcasting), written out: np.cross costs ~60 us a call on
+    small arrays (axis bookkeeping in Python), several times the control loop's arithmetic."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
+
+
 def rotate_inverse(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
     """R(q)^T v: a world vector in the body frame. quat (B, 4), vec (B, 3) or (B, K, 3)."""
     w, xyz = quat[..., :1], quat[..., 1:]
     if vec.ndim == quat.ndim + 1:
         w, xyz = w[..., None, :], xyz[..., None, :]
     # v' = v - 2w (u x v) + 2 u x (u x v) with u = xyz (the conjugate rotation)
-    t = 2.0 * np.cross(xyz, vec)
-    return vec - w * t + np.cross(xyz, t)
+    t = 2.0 * cross(xyz, vec)
+    return vec - w * t + cross(xyz, t)
 
 
 def rotate(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
     """R(q) v: a body vector in the world frame. quat (..., 4), vec (..., 3)."""
     w, xyz = quat[..., :1], quat[..., 1:]
-    t = 2.0 * np.cross(xyz, vec)
-    return vec + w * t + np.cross(xyz, t)
+    t = 2.0 * cross(xyz, vec)
+    return vec + w * t + cross(xyz, t)
 
 
 def rigid_offset_com(
@@ -43,7 +51,7 @@ def rigid_offset_com(
     quat (..., 4).
     """
     lever = rotate(base_quat, np.broadcast_to(com_offset, np.shape(base_pos)))
-    return base_pos + lever, base_lin_vel + np.cross(base_ang_vel_world, lever)
+    return base_pos + lever, base_lin_vel + cross(base_ang_vel_world, lever)
 
 
 def yaw_of(quat: np.ndarray) -> np.ndarray:

@@ -152,14 +152,12 @@ class _Probe:
         self.counting = False
         self.report = RunReport(hops={h: HopTimes() for h in self.HOPS})
         self._last_xy: np.ndarray | None = None
-        self.released = False
+        self.released = False  # joint_targets seen (the diagnostics' release report may predate the match)
 
     def _on_diag(self, msg: object) -> None:
         for status in msg.status:  # type: ignore[attr-defined]
             values = {kv.key: kv.value for kv in status.values}
             text = f"{status.hardware_id}: {status.message}"
-            if "released" in status.message:
-                self.released = True
             if not self.counting:
                 continue
             if "-> damping" in status.message or status.message.startswith(("fallen", "damping")):
@@ -192,6 +190,7 @@ class _Probe:
             if self.counting:
                 self.report.hops[self.HOPS[1]].values.append(1e3 * (info["source_timestamp"] * 1e-9 - stamp))
         for msg, info in self.readers["joint_targets"].take_all_info():
+            self.released = True  # the first target lets the harness go
             if self.counting:
                 self.report.targets += 1
                 self.report.hops[self.HOPS[2]].values.append(1e3 * (info["source_timestamp"] * 1e-9 - _stamp(msg)))

@@ -32,6 +32,7 @@ Frames and conventions (humanoid_common.contract):
 
 from __future__ import annotations
 
+import array
 import math
 import threading
 from typing import Any
@@ -42,6 +43,7 @@ from geometry_msgs.msg import Pose, PoseArray
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from humanoid_common import contract
@@ -93,6 +95,11 @@ PUBLISH_SLACK = 0.001  # s
 SENSOR_QUEUE = 10
 JOINT_HISTORY = 20  # joint samples kept to pair each IMU sample with its time's
 GAIT_HISTORY = 10  # gait_phase messages kept (100 Hz planner: 0.1 s)
+
+
+def _doubles(values: np.ndarray) -> array.array:
+    """float64 array -> array('d'): the sequence type rclpy stores without a per-element check."""
+    return array.array("d", np.ascontiguousarray(values, dtype=np.float64).tobytes())
 
 
 def yaw_pose(position: np.ndarray, heading: float) -> Pose:
@@ -180,6 +187,8 @@ class StateEstimatorNode(Node):
         self._last_repair_report = -math.inf  # s, node clock
         self._odom_pub = make_publisher(self, "odom")
         self._feet_pub = make_publisher(self, "feet")
+        self._joints_pub = make_publisher(self, "estimator/joint_states")
+        self._joints_msg = JointState(name=list(robot.joint_names))  # refilled at each publish
         self._summary_pub = make_publisher(self, "diagnostics")
         self._diag = Diagnostics(self, "estimator")
         self._next_publish: float | None = None  # s, IMU stamp from which the next odom is due
@@ -360,8 +369,11 @@ class StateEstimatorNode(Node):
         self._last = est
         if not self._publish_due(stamp):
             return
-        # feet first: the planner wakes on odom and takes the feet of the same stamp
+        # odom last: the planner wakes on it and takes the feet of the same stamp
         self._feet_pub.publish(feet_poses(est, msg.header.stamp))
+        self._joints_msg.header.stamp = msg.header.stamp
+        self._joints_msg.position, self._joints_msg.velocity = _doubles(q), _doubles(qd)
+        self._joints_pub.publish(self._joints_msg)
         self._odom_pub.publish(odometry(est, msg.header.stamp,
                                         imu_covariance(msg.orientation_covariance, self._p["orientation_variance"]),
                                         imu_covariance(msg.angular_velocity_covariance,
