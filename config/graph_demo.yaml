@@ -68,7 +68,7 @@ nodes:
     package: rl_locomotion_policy
     executable: policy
     params: [rl_locomotion_policy.yaml]
-    parameters: {autostart: none, trigger: gait_phase}
+    parameters: {autostart: none, trigger: gait_phase, confirm_ticks: 1}  # lockstep: nothing to settle
     # the estimator's joint sample of each odom (100 Hz) rather than every 500 Hz sample
     remaps: {joint_states: estimator/joint_states}
     ground_truth_remaps: {odom: ground_truth/odom, feet: ground_truth/feet, joint_states: joint_states}

@@ -6,10 +6,13 @@
     # none | stand | walk: the mode entered at start-up (services policy/stand, policy/walk otherwise)
     autostart: "walk"
     # timer: 100 Hz on the node clock; gait_phase: one step per planner gait_phase message
-    # (the lockstep chain sim -> estimator -> planner -> policy -> sim)
+    # (the chain sim -> estimator -> planner -> policy -> sim, in real time and lockstep)
     trigger: "gait_phase"
-    # inputs older than this trip the policy to damping (issue: 50 ms)
+    # inputs older than this trip the policy to damping once targets flow
     max_input_age: 0.05
+    # ticks in a row with every input fresh before the first targets (which release the
+    # harness): 0.5 s for the chain to settle after start-up. Lockstep needs 1 (graph_demo.yaml).
+    confirm_ticks: 50
     # no cmd_vel for this long: command zero (step in place)
     cmd_timeout: 0.5
     max_speed: 2.0

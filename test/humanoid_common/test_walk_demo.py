@@ -51,7 +51,7 @@ def test_demo_graph_has_the_default_graphs_nodes_and_lockstep_parameters() -> No
     nodes = {n.name: n for n in load_graph(config_dir() / "graph_demo.yaml").nodes}
     assert nodes["sim_bridge"].parameters == {"timing_mode": "lockstep", "lockstep_timeout": 2.0}
     assert nodes["footstep_planner"].parameters == {"trigger": "odom"}
-    assert nodes["policy"].parameters == {"autostart": "none", "trigger": "gait_phase"}
+    assert nodes["policy"].parameters == {"autostart": "none", "trigger": "gait_phase", "confirm_ticks": 1}
     # the clock source must not wait for its own /clock
     assert "use_sim_time:=true" not in nodes["sim_bridge"].ros_args(use_sim_time=True)
     assert "use_sim_time:=true" in nodes["policy"].ros_args(use_sim_time=True)

@@ -7,7 +7,7 @@ import pytest
 
 from humanoid_common.robot import load_robot_config
 from rl_locomotion_policy.observation import RobotState, StepCommand
-from rl_locomotion_policy.runtime import INPUTS, Inputs, Mode, PolicyRuntime
+from rl_locomotion_policy.runtime import INPUTS, Inputs, Mode, PolicyRuntime, SafetyLimits
 
 ROBOT = load_robot_config()
 
@@ -100,6 +100,16 @@ def test_stale_inputs_at_start_up_wait_instead_of_tripping() -> None:
     assert rt.step(_inputs(now=1.2), 1.2).q_des is not None and rt.flowing
     assert rt.step(_inputs(now=1.2), 1.3).transition[2].startswith("stale input joint_states: 100 ms")
     assert not rt.flowing  # damping; a new spell starts again from waiting
+
+
+def test_the_first_targets_wait_for_confirm_ticks_fresh_ticks_in_a_row() -> None:
+    rt = PolicyRuntime(FakePolicy(), ROBOT, SafetyLimits(confirm_ticks=3))  # type: ignore[arg-type]
+    rt.request("walk")
+    assert rt.step(_inputs(now=1.0), 1.0).waiting_for == ("fresh inputs (1 of 3)",)
+    assert rt.step(_inputs(now=1.0), 1.2).q_des is None  # stale: the count starts again
+    assert rt.step(_inputs(now=1.2), 1.2).waiting_for == ("fresh inputs (1 of 3)",)
+    assert rt.step(_inputs(now=1.2), 1.21).waiting_for == ("fresh inputs (2 of 3)",)
+    assert rt.step(_inputs(now=1.2), 1.22).q_des is not None and rt.flowing
 
 
 def test_nan_observation_and_action_trip() -> None:

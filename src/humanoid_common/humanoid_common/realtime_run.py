@@ -53,7 +53,7 @@ def walk_script(duration: float) -> tuple[Segment, ...]:
     """Stand, 0.5 m/s, 1.0 m/s, a 90-degree turn to the left at 0.5 m/s, stop; the phases
     scale with duration (60 s: 6 s standing, 15 s at 0.5, 15 s at 1.0, 15 s turning, 9 s stop)."""
     d = duration / 60.0
-    angles = [math.pi / 2 * k / 10 for k in range(11)]
+    angles = [math.pi / 2 * k / 9 for k in range(10)]  # 10 degrees every 1.5 s
     turn = [Segment(d * (36 + 1.5 * k), (0.5 * math.cos(a), 0.5 * math.sin(a))) for k, a in enumerate(angles)]
     return (Segment(0.0, (0.0, 0.0)), Segment(6 * d, (0.5, 0.0)), Segment(21 * d, (1.0, 0.0)), *turn,
             Segment(51 * d, (0.0, 0.0)))
@@ -160,7 +160,9 @@ class _Probe:
             text = f"{status.hardware_id}: {status.message}"
             if not self.counting:
                 continue
-            if "-> damping" in status.message or status.message.startswith(("fallen", "damping")):
+            if "real-time factor" in status.message:  # the periodic rate report, not an event
+                pass
+            elif "-> damping" in status.message or status.message.startswith(("fallen", "damping")):
                 self.report.trips.append(text)
             if status.message.startswith("fallen"):
                 self.report.fell = True

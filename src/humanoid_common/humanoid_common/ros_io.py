@@ -5,6 +5,7 @@ Nodes import this; pure cores never do.
 
 from __future__ import annotations
 
+import gc
 import importlib
 import math
 from collections.abc import Callable, Sequence
@@ -145,6 +146,10 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> No
     node = None
     try:
         node = make_node()
+        # Everything built at start-up (torch, MuJoCo models, message classes) moves out of
+        # the collector's view: a full collection over it stalls a control thread for tens
+        # of ms, longer than a control period.
+        gc.freeze()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()

@@ -30,6 +30,7 @@ Actuation (parameter actuation):
 from __future__ import annotations
 
 import contextlib
+import gc
 import os
 import sys
 import threading
@@ -418,6 +419,7 @@ def main(args: list[str] | None = None) -> None:
         print(f"sim_bridge: cannot start: {err}", file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(1)
+    gc.freeze()  # as ros_io.run_node: no full collection over the start-up heap mid-run
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:

@@ -70,6 +70,7 @@ class PolicyNode(Node):
         self.declare_parameter("autostart", "none")  # none | stand | walk
         self.declare_parameter("trigger", "timer")  # timer (100 Hz) | gait_phase (the chain)
         self.declare_parameter("max_input_age", 0.05)
+        self.declare_parameter("confirm_ticks", 50)  # 0.5 s of fresh inputs before the first targets
         self.declare_parameter("cmd_timeout", 0.5)
         self.declare_parameter("max_speed", 2.0)
         self.diag = ros_io.Diagnostics(self, "policy")
@@ -129,7 +130,8 @@ class PolicyNode(Node):
             self.diag.report("error", f"no policy loaded, staying idle and publishing nothing: {err}")
             return
         forward = policy.warm_up(WARM_UP_CALLS)
-        limits = SafetyLimits(max_input_age=float(self.get_parameter("max_input_age").value))
+        limits = SafetyLimits(max_input_age=float(self.get_parameter("max_input_age").value),
+                              confirm_ticks=int(self.get_parameter("confirm_ticks").value))
         self.runtime = PolicyRuntime(policy, self.robot, limits)
         self.diag.report("ok", f"loaded policy {path} (commit {policy.contract.training_commit}); "
                                f"warmed up, forward pass {1e3 * forward:.2f} ms")
@@ -140,7 +142,7 @@ class PolicyNode(Node):
             problems.append("autostart must be none, stand or walk")
         if self.get_parameter("trigger").value not in ("timer", "gait_phase"):
             problems.append("trigger must be timer or gait_phase")
-        for name in ("max_input_age", "cmd_timeout", "max_speed"):
+        for name in ("max_input_age", "cmd_timeout", "max_speed", "confirm_ticks"):
             if not float(self.get_parameter(name).value) > 0.0:
                 problems.append(f"{name} must be positive")
         if problems:

@@ -5,7 +5,9 @@ any state -> damping on a safety trip (stale input, NaN in the observation or th
 a fall) or on request; damping stays until reset (-> idle). Start-up cannot trip on age:
 until the first targets of a standing or walking spell go out, inputs that are missing or
 older than the limit make the runtime wait (and say for what); from then on a stale input
-trips, since targets that stop are what the bridges' watchdogs damp on. Idle and damping publish no
+trips, since targets that stop are what the bridges' watchdogs damp on. The first targets
+go out only after `confirm_ticks` consecutive ticks with every input fresh, so a chain
+still settling (discovery, a node's first samples) holds the robot in the harness. Idle and damping publish no
 targets: the bridges go to joint damping when targets stop (100 ms watchdog), and the node
 also asks the bridge to damp.
 """
@@ -48,6 +50,7 @@ class SafetyLimits:
     max_input_age: float = 0.05  # s: older inputs trip to damping
     max_tilt: float = FALL_MAX_TILT  # |projected gravity x or y| (paper termination)
     min_base_height: float = FALL_MIN_BASE_HEIGHT  # m above the ground (paper termination)
+    confirm_ticks: int = 1  # consecutive ticks with fresh inputs before the first targets
 
 
 @dataclass
@@ -73,6 +76,7 @@ class PolicyRuntime:
         self.limits = limits or SafetyLimits()
         self.mode = Mode.IDLE
         self.flowing = False  # targets have gone out since the robot last stood or walked
+        self._fresh_ticks = 0  # consecutive ticks with every input fresh, before flowing
 
     def request(self, name: str) -> tuple[bool, str, tuple[Mode, Mode] | None]:
         """Apply a service request; (accepted, message, (from, to) or None)."""
@@ -99,12 +103,18 @@ class PolicyRuntime:
         if missing or inputs.state is None or inputs.command is None:
             return Decision(None, waiting_for=missing or ("state",))
         stale = [(name, now - received[name]) for name in INPUTS if now - received[name] > self.limits.max_input_age]
-        if stale and not self.flowing:
-            return Decision(None, waiting_for=tuple(f"{n} ({1e3 * age:.0f} ms old)" for n, age in stale))
+        if not self.flowing:
+            self._fresh_ticks = 0 if stale else self._fresh_ticks + 1
+            if stale:
+                return Decision(None, waiting_for=tuple(f"{n} ({1e3 * age:.0f} ms old)" for n, age in stale))
+            if self._fresh_ticks < self.limits.confirm_ticks:
+                progress = f"fresh inputs ({self._fresh_ticks} of {self.limits.confirm_ticks})"
+                return Decision(None, waiting_for=(progress,))
         if stale:
             name, age = stale[0]
             limit_ms = 1e3 * self.limits.max_input_age
-            return self._trip(f"stale input {name}: {1e3 * age:.0f} ms old (limit {limit_ms:.0f} ms)")
+            ages = ", ".join(f"{n} {1e3 * (now - received[n]):.0f}" for n in INPUTS)  # which hop stalled
+            return self._trip(f"stale input {name}: {1e3 * age:.0f} ms old (limit {limit_ms:.0f} ms; ages ms: {ages})")
         state, command = inputs.state, inputs.command
         height = float(state.base_pos[0, 2] - (0.0 if state.ground_height is None else state.ground_height[0]))
         fell = fall_reason(state.base_quat[0], height, self.limits.max_tilt, self.limits.min_base_height)
