@@ -142,10 +142,15 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> No
     Ctrl-C and SIGTERM (ExternalShutdownException) end the spin quietly; a node with a
     close() method (threads, CAN buses) gets it called before it is destroyed.
     """
+    from humanoid_common.scheduling import raise_process_priority
+
     rclpy.init(args=args)
     node = None
+    raised = raise_process_priority()  # before the node's DDS threads start: they inherit it
     try:
         node = make_node()
+        if not raised:
+            raise_process_priority(node.get_logger())  # says why
         # Everything built at start-up (torch, MuJoCo models, message classes) moves out of
         # the collector's view: a full collection over it stalls a control thread for tens
         # of ms, longer than a control period.

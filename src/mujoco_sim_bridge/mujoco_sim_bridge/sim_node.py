@@ -51,6 +51,7 @@ from std_srvs.srv import Trigger
 from humanoid_common import contract, ros_io
 from humanoid_common.control_path import SampleReader
 from humanoid_common.robot import load_robot_config
+from humanoid_common.scheduling import raise_process_priority, raise_thread_priority
 from mujoco_sim_bridge import messages
 from mujoco_sim_bridge.config import PARAMETER_DEFAULTS, NodeConfig, node_config_from_params
 from mujoco_sim_bridge.recording import save_recording
@@ -59,6 +60,7 @@ from mujoco_sim_bridge.simulator import ModelLoadError, SimState, Simulator, Tar
 _LEVEL = {SimState.HELD: "ok", SimState.RUNNING: "ok", SimState.DAMPING: "warn", SimState.FALLEN: "error"}
 _WARN_PERIOD = 1.0  # s between repeated warnings about bad input
 _MAX_CATCH_UP = 0.05  # s of sim time one realtime tick may step before it gives up catching up
+_MIN_SLEEP = 0.0002  # s the physics thread sleeps per sensor period even when behind
 _FAST_SPIN_PERIOD = 0.005  # s of wall time between executor passes in fast mode
 _RECORD_PERIOD = 1.0 / 30.0  # s of sim time between recorded frames
 
@@ -184,15 +186,17 @@ class SimBridgeNode(Node):
         up to the wall clock and the sensors. Sleeping in a thread costs a fraction of what an
         executor timer does at 500 Hz."""
         period = 1.0 / self.cfg.sensor_rate
+        raise_thread_priority(self.get_logger())
         deadline = time.monotonic()
         try:
             while rclpy.ok(context=self.context) and self._physics_thread is not None:
                 deadline += period
                 delay = deadline - time.monotonic()
-                if delay > 0.0:
-                    time.sleep(delay)
-                elif delay < -_MAX_CATCH_UP:
+                if delay < -_MAX_CATCH_UP:
                     deadline = time.monotonic()  # fell far behind: catch up from now, not in a burst
+                # always some sleep: a real-time-priority thread that is behind must not starve
+                # the rest of the machine (the graph's other nodes first)
+                time.sleep(max(delay, _MIN_SLEEP))
                 with self._sim_lock:
                     self._take_targets()
                     self._realtime_tick()
@@ -413,12 +417,15 @@ class SimBridgeNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
+    raised = raise_process_priority()  # before the DDS threads start: they inherit it
     try:
         node = SimBridgeNode()
     except (ModelLoadError, ValueError, FileNotFoundError) as err:
         print(f"sim_bridge: cannot start: {err}", file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(1)
+    if not raised:
+        raise_process_priority(node.get_logger())  # says why
     gc.freeze()  # as ros_io.run_node: no full collection over the start-up heap mid-run
     executor = SingleThreadedExecutor()
     executor.add_node(node)

@@ -1,0 +1,108 @@
+"""Readers no executor serves, the trigger thread, and the scheduling helpers, in one process."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray
+
+from humanoid_common.control_path import SampleReader, TriggerLoop
+from humanoid_common.ros_io import make_publisher
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture
+def node(domain_id: int) -> Iterator[Node]:
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    n = Node("control_path_test", context=context)
+    yield n
+    n.destroy_node()
+    rclpy.shutdown(context=context)
+
+
+def _message(value: float) -> Float64MultiArray:
+    return Float64MultiArray(data=[value])
+
+
+def _wait_matched(node: Node, topic: str) -> None:
+    end = time.monotonic() + 10.0
+    while node.count_subscribers(topic) < 1 and time.monotonic() < end:
+        time.sleep(0.01)
+
+
+def test_a_reader_is_left_to_its_consumer_and_keeps_the_newest(node: Node) -> None:
+    reader = SampleReader(node, "gait_phase", depth=5)
+    pub = make_publisher(node, "gait_phase")
+    _wait_matched(node, "gait_phase")
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    for k in range(3):
+        pub.publish(_message(float(k)))
+    assert reader.wait(5.0)
+    time.sleep(0.1)
+    executor.spin_once(timeout_sec=0.05)  # the executor must not take them (its callback raises)
+    taken = reader.take_all_info()
+    assert [m.data[0] for m, _ in taken] == [0.0, 1.0, 2.0]
+    assert all(info["source_timestamp"] > 0 for _, info in taken)
+    assert reader.take() is None and reader.latest().data[0] == 2.0  # the newest is remembered
+    assert not reader.wait(0.01)
+    executor.shutdown()
+
+
+def test_the_trigger_loop_calls_the_handler_per_message_under_the_lock_and_idles(node: Node) -> None:
+    reader = SampleReader(node, "gait_phase", depth=10)
+    pub = make_publisher(node, "gait_phase")
+    _wait_matched(node, "gait_phase")
+    lock = threading.Lock()
+    seen: list[float] = []
+    idle = threading.Event()
+    held: list[bool] = []
+
+    def handler(msg: Any) -> None:
+        held.append(lock.locked())
+        seen.append(msg.data[0])
+
+    loop = TriggerLoop(node, [(reader, handler)], lock, "test", on_idle=idle.set, idle_period=0.05)
+    loop.start()
+    try:
+        for k in range(4):
+            pub.publish(_message(float(k)))
+        end = time.monotonic() + 5.0
+        while len(seen) < 4 and time.monotonic() < end:
+            time.sleep(0.01)
+        assert seen == [0.0, 1.0, 2.0, 3.0] and all(held)
+        assert idle.wait(1.0)  # nothing for 50 ms: the idle handler ran
+    finally:
+        loop.stop()
+    assert loop.error is None
+    with pytest.raises(ValueError, match="idle_period"):
+        TriggerLoop(node, [(reader, handler)], lock, "bad", idle_period=0.0)
+
+
+def test_priorities_are_raised_where_allowed_and_refused_with_a_reason_elsewhere() -> None:
+    """In a child process (the test run keeps its own priority): as root nice becomes
+    CONTROL_NICE and the thread SCHED_FIFO; otherwise both report False and say why."""
+    code = ("import os, logging; from humanoid_common import scheduling as s; "
+            "log = logging.getLogger('x'); p = s.raise_process_priority(log); t = s.raise_thread_priority(log); "
+            "print(p, t, os.getpriority(os.PRIO_PROCESS, 0), os.sched_getscheduler(0) == os.SCHED_FIFO)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}).stdout.split()
+    from humanoid_common.scheduling import CONTROL_NICE
+
+    if os.geteuid() == 0:
+        assert out == ["True", "True", str(CONTROL_NICE), "True"]
+    else:
+        assert out[0] == "False" or out[2] == str(CONTROL_NICE)
