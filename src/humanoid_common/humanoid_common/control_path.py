@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import threading
+import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -147,6 +148,9 @@ class TriggerLoop:
         self._running = False
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self.error: BaseException | None = None
+        # a handler may set this (time.monotonic s) to batch: the thread sleeps until then and
+        # takes what queued meanwhile in one pass, instead of waking per message
+        self.hold_until = 0.0
 
     def start(self) -> None:
         self._running = True
@@ -171,6 +175,10 @@ class TriggerLoop:
             wait_set = _rclpy.WaitSet(len(self._triggers), 1, 0, 0, 0, 0, context.handle)
             handles = [reader.subscription.handle for reader, _ in self._triggers]
             while self._running and context.ok():
+                hold = self.hold_until - time.monotonic()
+                if hold > 0.0:
+                    time.sleep(min(hold, POLL_PERIOD))
+                    continue
                 with contextlib.ExitStack() as in_use:  # as rclpy's executor: not destroyed mid-wait
                     for handle in (*handles, self._stop.handle):
                         in_use.enter_context(handle)

@@ -35,6 +35,7 @@ from __future__ import annotations
 import array
 import math
 import threading
+import time
 from typing import Any
 
 import numpy as np
@@ -90,6 +91,11 @@ NODE_PARAMETERS: dict[str, float] = {
 # on the first IMU sample at or after each multiple of 1 / publish_rate; stamps may come up
 # to this early (a driver stamping at publish time jitters by less; samples are 2 ms apart).
 PUBLISH_SLACK = 0.001  # s
+# On the wall clock the samples between two publishes are filtered in one batch: after a
+# sample the control thread sleeps until this long before the next publish is due, then
+# takes what queued (the sensor queue holds 10, a period 5), so it wakes about twice per
+# period instead of five times; the sample that is published is filtered as it arrives.
+BATCH_MARGIN = 0.0015  # s before the due stamp
 # Reader queues of imu/data and joint_states: a node starved for a few ms filters the
 # backlog in order instead of skipping samples (the contract's sensor QoS keeps 1).
 SENSOR_QUEUE = 10
@@ -193,6 +199,8 @@ class StateEstimatorNode(Node):
         self._diag = Diagnostics(self, "estimator")
         self._next_publish: float | None = None  # s, IMU stamp from which the next odom is due
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        # stamps on the system clock (real time): batching by stamp is batching by wall time
+        self._wall_clock = not self.get_parameter("use_sim_time").value
         self.lock = threading.Lock()
         self._gait_reader = SampleReader(self, "gait_phase", depth=GAIT_HISTORY)
         self._joint_reader = SampleReader(self, "joint_states", depth=SENSOR_QUEUE)
@@ -322,6 +330,14 @@ class StateEstimatorNode(Node):
                 self._on_joints(joints)
         for sample in self._pairing.release_held():
             self._filter(sample, self._now())
+        self._batch_until_due()
+
+    def _batch_until_due(self) -> None:
+        """Sleep the control thread until just before the next publish is due (wall clock only)."""
+        if self._wall_clock and self._next_publish is not None and self._p["publish_rate"] > 0.0:
+            wait = self._next_publish - BATCH_MARGIN - time.time()
+            if 0.0 < wait < 1.0 / self._p["publish_rate"]:
+                self._loop.hold_until = time.monotonic() + wait
 
     def _on_imu(self, msg: Any) -> None:
         now, stamp = self._now(), stamp_to_sec(msg.header.stamp)
