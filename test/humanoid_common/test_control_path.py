@@ -92,17 +92,13 @@ def test_the_trigger_loop_calls_the_handler_per_message_under_the_lock_and_idles
         TriggerLoop(node, [(reader, handler)], lock, "bad", idle_period=0.0)
 
 
-def test_priorities_are_raised_where_allowed_and_refused_with_a_reason_elsewhere() -> None:
-    """In a child process (the test run keeps its own priority): as root nice becomes
-    CONTROL_NICE and the thread SCHED_FIFO; otherwise both report False and say why."""
+def test_the_process_priority_is_raised_where_allowed_and_refused_with_a_reason_elsewhere() -> None:
+    """In a child process (the test run keeps its own priority): as root the nice value
+    becomes CONTROL_NICE; otherwise the call reports False."""
     code = ("import os, logging; from humanoid_common import scheduling as s; "
-            "log = logging.getLogger('x'); p = s.raise_process_priority(log); t = s.raise_thread_priority(log); "
-            "print(p, t, os.getpriority(os.PRIO_PROCESS, 0), os.sched_getscheduler(0) == os.SCHED_FIFO)")
+            "ok = s.raise_process_priority(logging.getLogger('x')); print(ok, os.getpriority(os.PRIO_PROCESS, 0))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}).stdout.split()
     from humanoid_common.scheduling import CONTROL_NICE
 
-    if os.geteuid() == 0:
-        assert out == ["True", "True", str(CONTROL_NICE), "True"]
-    else:
-        assert out[0] == "False" or out[2] == str(CONTROL_NICE)
+    assert out == (["True", str(CONTROL_NICE)] if os.geteuid() == 0 else ["False", out[1]])

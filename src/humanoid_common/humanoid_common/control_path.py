@@ -31,7 +31,6 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile
 
 from humanoid_common.ros_io import topic_qos, topic_type
-from humanoid_common.scheduling import raise_thread_priority
 
 POLL_PERIOD = 0.1  # s: default idle period of a TriggerLoop (it checks it should still run)
 class _NotServed(CallbackGroup):
@@ -170,7 +169,6 @@ class TriggerLoop:
 
     def _run(self) -> None:
         context = self._node.context
-        raise_thread_priority(self._node.get_logger())
         try:
             wait_set = _rclpy.WaitSet(len(self._triggers), 1, 0, 0, 0, 0, context.handle)
             handles = [reader.subscription.handle for reader, _ in self._triggers]

@@ -1,10 +1,12 @@
-"""Scheduling of the control path (no ROS): priorities for node processes and control threads.
+"""Scheduling of the control path (no ROS): the priority of node processes.
 
-A node process runs at CONTROL_NICE (its DDS threads too: they deliver the control
-messages); its control thread at CONTROL_FIFO_PRIORITY of SCHED_FIFO, so a busy process
-beside the graph cannot hold a control period back by a scheduler time slice (tens of ms
-under CFS). Both need root or CAP_SYS_NICE (or rtprio and nice limits); without, the node
-says so once and runs at normal priority.
+A node process runs at CONTROL_NICE, all its threads alike (the DDS threads deliver the
+control messages, so they must not wait behind the control thread or the other way
+round), so a process of normal priority beside the graph gets a small share when both
+want the CPU. It needs root or CAP_SYS_NICE (or a nice limit); without, the node says
+so once and runs at normal priority. Not SCHED_FIFO for the control threads: tried, a
+real-time thread that waits for the GIL or for a DDS thread of normal priority inverts
+the priorities (a run on the idle machine stalled the whole chain by 61 ms).
 """
 
 from __future__ import annotations
@@ -13,7 +15,6 @@ import os
 from typing import Any
 
 CONTROL_NICE = -10
-CONTROL_FIFO_PRIORITY = 10  # low among real-time priorities: above every normal process
 
 
 def raise_process_priority(logger: Any = None) -> bool:
@@ -24,16 +25,4 @@ def raise_process_priority(logger: Any = None) -> bool:
     except (PermissionError, OSError) as err:
         if logger is not None:
             logger.warning(f"running at normal priority (nice {CONTROL_NICE} refused: {err})")
-        return False
-
-
-def raise_thread_priority(logger: Any = None) -> bool:
-    """Make the calling thread SCHED_FIFO at CONTROL_FIFO_PRIORITY; False (warning) if refused.
-    Safe for threads that do bounded work per event and then block, as control threads do."""
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(CONTROL_FIFO_PRIORITY))
-        return True
-    except (PermissionError, OSError, AttributeError) as err:
-        if logger is not None:
-            logger.warning(f"control thread at normal priority (SCHED_FIFO {CONTROL_FIFO_PRIORITY} refused: {err})")
         return False

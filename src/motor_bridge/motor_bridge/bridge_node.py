@@ -22,7 +22,6 @@ from std_srvs.srv import Trigger
 from humanoid_common import contract
 from humanoid_common.paths import config_file
 from humanoid_common.ros_io import Diagnostics, joint_vector, make_publisher, make_subscription, run_node
-from humanoid_common.scheduling import raise_thread_priority
 from motor_bridge.motor_map import MotorMap, load_motor_map
 from motor_bridge.runner import BridgeLoop
 from motor_bridge.state_machine import BridgeCore, BridgeSettings, Event
@@ -80,7 +79,6 @@ class MotorBridgeNode(Node):
 
     # --- CAN thread ------------------------------------------------------------------------
     def _run_can(self) -> None:
-        raise_thread_priority(self.get_logger())
         try:
             self.loop.run(self._stop, after_cycle=self._publish_state)
         except Exception as err:  # a bug must not leave the motors commanded by a dead loop unnoticed

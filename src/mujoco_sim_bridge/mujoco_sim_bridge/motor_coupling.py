@@ -27,7 +27,6 @@ from collections.abc import Callable
 import can
 import numpy as np
 
-from humanoid_common.scheduling import raise_thread_priority
 from motor_bridge.emulator import MotorEmulator
 from motor_bridge.motor_map import MotorMap
 from motor_bridge.runner import EmulatorLoop, PacedEmulatorLoop, Pacing
@@ -119,11 +118,7 @@ class HilLoop:
             EmulatorLoop(self.emulator, self.buses, dt=dt, lock=self.lock, after_step=after_step) if pacing is None
             else PacedEmulatorLoop(self.emulator, self.buses, dt, lambda: sim.time, pacing, self.lock, after_step))
         self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="hil", daemon=True)
-
-    def _run(self) -> None:
-        raise_thread_priority()  # the emulated motors answer within the bus cycle, as firmware does
-        self.loop.run(self._stop)
+        self._thread = threading.Thread(target=self.loop.run, args=(self._stop,), name="hil", daemon=True)
 
     def start(self) -> None:
         self._thread.start()

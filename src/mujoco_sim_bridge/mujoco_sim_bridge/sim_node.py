@@ -51,7 +51,7 @@ from std_srvs.srv import Trigger
 from humanoid_common import contract, ros_io
 from humanoid_common.control_path import SampleReader
 from humanoid_common.robot import load_robot_config
-from humanoid_common.scheduling import raise_process_priority, raise_thread_priority
+from humanoid_common.scheduling import raise_process_priority
 from mujoco_sim_bridge import messages
 from mujoco_sim_bridge.config import PARAMETER_DEFAULTS, NodeConfig, node_config_from_params
 from mujoco_sim_bridge.recording import save_recording
@@ -186,7 +186,6 @@ class SimBridgeNode(Node):
         up to the wall clock and the sensors. Sleeping in a thread costs a fraction of what an
         executor timer does at 500 Hz."""
         period = 1.0 / self.cfg.sensor_rate
-        raise_thread_priority(self.get_logger())
         deadline = time.monotonic()
         try:
             while rclpy.ok(context=self.context) and self._physics_thread is not None:
@@ -194,8 +193,8 @@ class SimBridgeNode(Node):
                 delay = deadline - time.monotonic()
                 if delay < -_MAX_CATCH_UP:
                     deadline = time.monotonic()  # fell far behind: catch up from now, not in a burst
-                # always some sleep: a real-time-priority thread that is behind must not starve
-                # the rest of the machine (the graph's other nodes first)
+                # always some sleep: a physics thread that is behind must not starve the
+                # graph's other nodes (they run at the same raised priority)
                 time.sleep(max(delay, _MIN_SLEEP))
                 with self._sim_lock:
                     self._take_targets()
