@@ -32,7 +32,12 @@ def main() -> int:
     launch = ["--bridge", args.bridge, *(a for s in args.set for a in ("--set", s))]
     failed = 0
     for run in range(args.runs):
-        report = run_graph(args.domain, args.seconds, launch)
+        try:
+            report = run_graph(args.domain, args.seconds, launch)
+        except RuntimeError as err:  # the graph did not start: say so and go on with the next run
+            print(f"--- run {run + 1} of {args.runs}: {err}", flush=True)
+            failed += 1
+            continue
         print(f"--- run {run + 1} of {args.runs}: launch_graph {' '.join(launch)}")
         print("\n".join(report.lines()), flush=True)
         failed += bool(report.trips or report.fell)

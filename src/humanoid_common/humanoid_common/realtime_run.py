@@ -152,13 +152,18 @@ class _Probe:
         self.counting = False
         self.report = RunReport(hops={h: HopTimes() for h in self.HOPS})
         self._last_xy: np.ndarray | None = None
-        self.released = False  # joint_targets seen (the diagnostics' release report may predate the match)
+        self.released = False  # the release reported or joint_targets seen (either may be missed while matching)
+        self.start_trips: list[str] = []  # damping or falls before the measured window
 
     def _on_diag(self, msg: object) -> None:
         for status in msg.status:  # type: ignore[attr-defined]
             values = {kv.key: kv.value for kv in status.values}
             text = f"{status.hardware_id}: {status.message}"
+            if status.message.startswith("running: released"):
+                self.released = True
             if not self.counting:
+                if "-> damping" in status.message or status.message.startswith("fallen"):
+                    self.start_trips.append(text)
                 continue
             if "real-time factor" in status.message:  # the periodic rate report, not an event
                 pass
@@ -214,13 +219,17 @@ def run_graph(domain_id: int, seconds: float, launch_args: Sequence[str] = (), l
     script = walk_script(seconds)
     try:
         end = time.monotonic() + START_TIMEOUT
-        while not probe.released:
+        while not probe.released and not probe.start_trips:
             if time.monotonic() > end or launcher.poll() is not None:
                 raise RuntimeError(f"the graph did not release the robot within {START_TIMEOUT:.0f} s (log: {log})")
             probe.ros.spin_for(PROBE_PERIOD)
             probe.drain()
         probe.ros.spin_for(settle)
         probe.drain()
+        if probe.start_trips:  # tripped or fell while starting: that is the run's result
+            probe.report.trips = list(probe.start_trips)
+            probe.report.fell = any("fallen" in t for t in probe.start_trips)
+            return probe.report
         pids = node_pids(log)
         cpu0 = {n: cpu_seconds(p) for n, p in pids.items()}
         probe.counting = True
