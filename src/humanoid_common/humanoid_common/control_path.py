@@ -203,3 +203,20 @@ class TriggerLoop:
                 self.error = err
                 self._node.get_logger().error(f"control thread {self._thread.name} stopped: {err!r}")
                 raise
+
+
+class ControlPathNode(Node):
+    """A node whose control path runs in a TriggerLoop (`self.control_loop`, or None): the
+    thread is stopped before the node is destroyed, since it waits on the node's
+    subscriptions; run_node calls close() first."""
+
+    control_loop: TriggerLoop | None = None
+
+    def close(self) -> None:
+        """Stop the control thread (idempotent)."""
+        if self.control_loop is not None:
+            self.control_loop.stop()
+
+    def destroy_node(self) -> None:
+        self.close()
+        super().destroy_node()

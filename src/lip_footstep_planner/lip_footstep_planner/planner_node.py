@@ -29,12 +29,11 @@ from typing import Any
 import numpy as np
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
-from rclpy.node import Node
 from rclpy.time import Time
 from std_msgs.msg import Float32MultiArray, Float64MultiArray, MultiArrayDimension
 
 from humanoid_common import contract
-from humanoid_common.control_path import SampleReader, TriggerLoop, locked
+from humanoid_common.control_path import ControlPathNode, SampleReader, TriggerLoop, locked
 from humanoid_common.ros_io import Diagnostics, make_publisher, make_subscription, run_node, stamp_to_sec
 from lip_footstep_planner import ros_convert, speed_feedback
 from lip_footstep_planner.command import CommandFilter, CommandLimits
@@ -59,7 +58,7 @@ PARAMETERS: dict[str, Any] = {
 }
 
 
-class PlannerNode(Node):
+class PlannerNode(ControlPathNode):
     def __init__(self) -> None:
         super().__init__("footstep_planner")
         p = {name: self.declare_parameter(name, default).value for name, default in PARAMETERS.items()}
@@ -99,24 +98,15 @@ class PlannerNode(Node):
         make_subscription(self, "cmd_vel", locked(self.lock, self._on_cmd_vel))
         if p["use_height_map"]:
             make_subscription(self, "height_map", self._on_height_map)
-        self._loop: TriggerLoop | None = None
+        self.control_loop: TriggerLoop | None = None
         if self.trigger == "timer":
             self.create_timer(1.0 / p["rate"], locked(self.lock, self.tick))
         else:
-            self._loop = TriggerLoop(self, [(self._odom_reader, self._on_odom)], self.lock, "planner",
+            self.control_loop = TriggerLoop(self, [(self._odom_reader, self._on_odom)], self.lock, "planner",
                                      on_idle=self._watchdog, idle_period=self.odom_timeout)
         self.diagnostics.report("ok", f"waiting for odom and feet (trigger {self.trigger}, {p['replan_mode']})")
-        if self._loop is not None:
-            self._loop.start()
-
-    def close(self) -> None:
-        """Stop the control thread (run_node calls this before destroying the node)."""
-        if self._loop is not None:
-            self._loop.stop()
-
-    def destroy_node(self) -> None:
-        self.close()  # the control thread waits on this node's subscriptions
-        super().destroy_node()
+        if self.control_loop is not None:
+            self.control_loop.start()
 
     @staticmethod
     def _validate(p: dict[str, Any]) -> None:

@@ -29,13 +29,12 @@ from typing import Any
 import numpy as np
 import torch
 from geometry_msgs.msg import Twist
-from rclpy.node import Node
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from humanoid_common import ros_io
-from humanoid_common.control_path import SampleReader, TriggerLoop, locked
+from humanoid_common.control_path import ControlPathNode, SampleReader, TriggerLoop, locked
 from humanoid_common.robot import load_robot_config
 from rl_locomotion_policy import messages
 from rl_locomotion_policy.contract import PolicyContractError
@@ -62,7 +61,7 @@ def default_policy_path() -> Path:
         return DEFAULT_POLICY
 
 
-class PolicyNode(Node):
+class PolicyNode(ControlPathNode):
     def __init__(self) -> None:
         super().__init__("policy")
         self.robot = load_robot_config()
@@ -97,28 +96,19 @@ class PolicyNode(Node):
             self.create_service(Trigger, f"policy/{name}",
                                 locked(self.lock, lambda req, res, n=name: self._on_request(n, res)))
         self._damp_client = self.create_client(Trigger, "bridge/damp")
-        self._loop: TriggerLoop | None = None
+        self.control_loop: TriggerLoop | None = None
         if self.get_parameter("trigger").value == "timer":
             self.create_timer(self.robot.policy_dt, locked(self.lock, self._tick))  # trips on stale input itself
         else:
             # no gait_phase for max_input_age: the idle handler trips on the stale input
             idle = max(float(self.get_parameter("max_input_age").value), MIN_IDLE_PERIOD)
-            self._loop = TriggerLoop(self, [(self._readers["gait_phase"], self._on_gait_phase)], self.lock,
+            self.control_loop = TriggerLoop(self, [(self._readers["gait_phase"], self._on_gait_phase)], self.lock,
                                      "policy", on_idle=self._watchdog, idle_period=idle)
         autostart = self.get_parameter("autostart").value
         if self.runtime and self._params_ok and autostart in ("stand", "walk"):
             self._change(*self.runtime.request(autostart))
-        if self._loop is not None:
-            self._loop.start()
-
-    def close(self) -> None:
-        """Stop the control thread (run_node calls this before destroying the node)."""
-        if self._loop is not None:
-            self._loop.stop()
-
-    def destroy_node(self) -> None:
-        self.close()  # the control thread waits on this node's subscriptions
-        super().destroy_node()
+        if self.control_loop is not None:
+            self.control_loop.start()
 
     # --- set-up ---------------------------------------------------------------------------
 

@@ -43,12 +43,11 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Pose, PoseArray
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from humanoid_common import contract
-from humanoid_common.control_path import SampleReader, TriggerLoop, locked
+from humanoid_common.control_path import ControlPathNode, SampleReader, TriggerLoop, locked
 from humanoid_common.geometry import quat_to_matrix
 from humanoid_common.robot import load_robot_config
 from humanoid_common.ros_io import (
@@ -162,7 +161,7 @@ def feet_poses(est: Estimate, stamp: Any) -> PoseArray:
     return msg
 
 
-class StateEstimatorNode(Node):
+class StateEstimatorNode(ControlPathNode):
     """Parameters, subscriptions, publishing and the safety states around the core.
 
     States: waiting (no IMU or no joint_states yet), running, imu_timeout (no IMU for
@@ -206,24 +205,16 @@ class StateEstimatorNode(Node):
         self._joint_reader = SampleReader(self, "joint_states", depth=SENSOR_QUEUE)
         imu_reader = SampleReader(self, "imu/data", depth=SENSOR_QUEUE)
         self.create_service(Trigger, "estimator/reset", locked(self.lock, self._on_reset))
-        self._loop = TriggerLoop(self, [(imu_reader, self._on_imu_sample)], self.lock, "estimator",
+        self.control_loop = TriggerLoop(self, [(imu_reader, self._on_imu_sample)], self.lock, "estimator",
                                  on_idle=self._watchdog, idle_period=self._p["imu_timeout"])
         self.create_timer(1.0 / contract.DIAGNOSTICS_RATE, locked(self.lock, self._publish_summary))
-        self._loop.start()
+        self.control_loop.start()
         rate = self._p["publish_rate"]
         self.get_logger().info(
             f"state estimator ready: imu/data + joint_states + gait_phase -> odom, feet "
             f"({f'{rate:g} Hz' if rate > 0 else 'every IMU sample'}, imu_timeout {self._p['imu_timeout']} s, "
             f"contact point {self._contact_point}, contact check {self._p['contact_height_threshold']} m)"
         )
-
-    def close(self) -> None:
-        """Stop the control thread (run_node calls this before destroying the node)."""
-        self._loop.stop()
-
-    def destroy_node(self) -> None:
-        self.close()  # the control thread waits on this node's subscriptions
-        super().destroy_node()
 
     # --- parameters ----------------------------------------------------------------------
     def _declare_parameters(self) -> dict[str, float]:
@@ -337,7 +328,7 @@ class StateEstimatorNode(Node):
         if self._wall_clock and self._next_publish is not None and self._p["publish_rate"] > 0.0:
             wait = self._next_publish - BATCH_MARGIN - time.time()
             if 0.0 < wait < 1.0 / self._p["publish_rate"]:
-                self._loop.hold_until = time.monotonic() + wait
+                self.control_loop.hold_until = time.monotonic() + wait
 
     def _on_imu(self, msg: Any) -> None:
         now, stamp = self._now(), stamp_to_sec(msg.header.stamp)
