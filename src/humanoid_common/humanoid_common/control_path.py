@@ -33,6 +33,8 @@ from rclpy.qos import HistoryPolicy, QoSProfile
 from humanoid_common.ros_io import topic_qos, topic_type
 
 POLL_PERIOD = 0.1  # s: default idle period of a TriggerLoop (it checks it should still run)
+
+
 class _NotServed(CallbackGroup):
     """A callback group no executor executes: its entities are left out of every wait set."""
 

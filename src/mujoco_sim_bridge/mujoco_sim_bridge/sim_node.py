@@ -209,7 +209,7 @@ class SimBridgeNode(Node):
         msg = None
         while (newer := self._target_reader.take()) is not None:
             msg = newer
-            # the targets carry their joint_states sample's stamp: the whole loop's latency
+            # targets carry the stamp of their period's sensor sample: the whole loop's latency
             self._target_ages.append(self.get_clock().now().nanoseconds * 1e-9 - ros_io.stamp_to_sec(msg.header.stamp))
         if msg is not None:
             self._on_targets(msg)
@@ -232,7 +232,8 @@ class SimBridgeNode(Node):
         extra: dict[str, Any] = {} if self._hil is None else {
             "actuation": "can_emulator", "frames_served": self._hil.loop.frames,
             "dropped_steps": self._hil.loop.dropped_steps, "reply_send_errors": self._hil.loop.send_errors}
-        ages, self._target_ages = self._target_ages, []
+        with self._sim_lock:
+            ages, self._target_ages = self._target_ages, []
         if ages:
             ms = 1e3 * np.array(ages)
             extra.update(targets_received=len(ages), target_age_median_ms=f"{np.median(ms):.2f}",

@@ -3,10 +3,12 @@
 Subscribes imu/data (one filter update per sample), joint_states (mapped by name; each IMU
 sample is paired with the joint sample of its stamp, waiting up to joint_wait of wall time
 for it, see inputs.ImuJointPairing) and gait_phase (the newest stamped before the IMU
-sample); publishes feet then odom (the planner's trigger) at publish_rate, stamped with the
-IMU sample they estimate, and diagnostics; serves estimator/reset.
-Control path (humanoid_common.control_path): a thread wakes on each IMU sample and takes
-the joint and gait samples that came with it; services and timers stay on the executor.
+sample); publishes feet, estimator/joint_states (the joint sample it fused: the policy's
+joint state at the control rate) and odom (the planner's trigger, last) at publish_rate,
+stamped with the IMU sample they estimate, and diagnostics; serves estimator/reset.
+Control path (humanoid_common.control_path): a thread wakes on the IMU samples and takes
+the joint and gait samples that came with them (on the wall clock, the samples between
+two publishes in one batch); services and timers stay on the executor.
 All estimation lives in the pure core (estimator.py, kalman.py, kinematics.py, trust.py).
 
 Frames and conventions (humanoid_common.contract):
