@@ -66,7 +66,6 @@ class SampleReader:
         if depth is not None:
             qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=qos.reliability,
                              durability=qos.durability)
-        self.topic = topic
         self.subscription = node.create_subscription(topic_type(topic), topic, _never_called, qos,
                                                      callback_group=NOT_SERVED)
         self._handle = self.subscription.handle
@@ -74,7 +73,6 @@ class SampleReader:
         self._context = node.context
         self.newest: Any = None
         self.newest_info: dict[str, Any] | None = None
-        self.taken = 0
 
     def take(self) -> Any:
         """The oldest queued message, or None when the queue is empty."""
@@ -82,7 +80,6 @@ class SampleReader:
         if taken is None:
             return None
         self.newest, self.newest_info = taken
-        self.taken += 1
         return self.newest
 
     def take_all(self) -> list[Any]:
@@ -191,7 +188,7 @@ class TriggerLoop:
                 if not self._running:
                     return
                 if not ready:
-                    if self._on_idle is not None and self._running:
+                    if self._on_idle is not None:
                         with self._lock:
                             self._on_idle()
                     continue

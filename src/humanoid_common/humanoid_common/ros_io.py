@@ -5,6 +5,7 @@ Nodes import this; pure cores never do.
 
 from __future__ import annotations
 
+import array
 import gc
 import importlib
 import math
@@ -70,6 +71,12 @@ def make_subscription(node: Node, name: str, callback: Any, raw: bool = False, d
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=qos.reliability,
                          durability=qos.durability)
     return node.create_subscription(topic_type(name), name, callback, qos, raw=raw)
+
+
+def float64_sequence(values: np.ndarray) -> array.array:
+    """float64 values -> array('d'): the sequence type rclpy stores in a float64[] field
+    without a per-element check (a list of floats is checked element by element)."""
+    return array.array("d", np.ascontiguousarray(values, dtype=np.float64).tobytes())
 
 
 def stamp_to_sec(stamp: Any) -> float:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import array
 from collections.abc import Sequence
 
 import numpy as np
@@ -13,7 +12,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float32MultiArray, Float64MultiArray, MultiArrayDimension
 
-from humanoid_common import contract
+from humanoid_common import contract, ros_io
 from mujoco_sim_bridge.simulator import GroundTruth, ImuSample, JointSample
 from mujoco_sim_bridge.terrain import Terrain
 
@@ -29,22 +28,15 @@ def ros_quat(wxyz: np.ndarray) -> Quaternion:
     return Quaternion(w=float(wxyz[0]), x=float(wxyz[1]), y=float(wxyz[2]), z=float(wxyz[3]))
 
 
-def _doubles(values: np.ndarray) -> array.array:
-    """float64 array -> array('d'): the sequence type rclpy stores without a per-element check."""
-    out = array.array("d")
-    out.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
-    return out
-
-
 def joint_state_msg(
     sample: JointSample, names: Sequence[str], stamp: Time, out: JointState | None = None
 ) -> JointState:
     """JointState in joint order; pass `out` to refill a message (saves its construction at 1 kHz)."""
     msg = out if out is not None else JointState(name=list(names))
     msg.header.stamp = stamp
-    msg.position = _doubles(sample.position)
-    msg.velocity = _doubles(sample.velocity)
-    msg.effort = _doubles(sample.effort)
+    msg.position = ros_io.float64_sequence(sample.position)
+    msg.velocity = ros_io.float64_sequence(sample.velocity)
+    msg.effort = ros_io.float64_sequence(sample.effort)
     return msg
 
 

@@ -47,6 +47,7 @@ WARM_UP_CALLS = 20  # forward passes at load, before the node reports ready
 MIN_IDLE_PERIOD = 0.01  # s: shortest wait for gait_phase before the stopped chain is looked at
 GATED_CMD_PERIOD = 0.1  # s: policy/cmd_vel is republished this often (and on every change)
 STEPS_WAIT = 0.005  # s: a gait_phase waits this long for the desired_steps of its stamp
+STAMP_SLACK = 1e-6  # s: a header stamp this far before gait_phase's float stamp is the same instant
 
 
 def default_policy_path() -> Path:
@@ -158,18 +159,21 @@ class PolicyNode(ControlPathNode):
             return
         self._command_time = self._now()
 
-    def _on_gait_phase(self, msg: Any) -> None:
-        """Control thread: the planner's tick; its desired_steps (published just before) first."""
+    def _on_gait_phase(self, _msg: Any) -> None:
+        """Control thread: the planner's tick (the reader's newest); its desired_steps,
+        published just before, may still be in transit: waited for up to STEPS_WAIT."""
+        self._refresh("gait_phase")
+        stamp = self.inputs.received.get("gait_phase")
         steps = self._readers["desired_steps"]
-        try:
-            stamp, _ = messages.gait_phase_sample(msg)
-        except (ValueError, KeyError, IndexError):
-            stamp = None  # _refresh rejects it with the reason
-        if stamp is not None:
-            newest = steps.latest()
-            if (newest is None or ros_io.stamp_to_sec(newest.header.stamp) < stamp - 1e-9) and steps.wait(STEPS_WAIT):
-                steps.latest()
+        if stamp is not None and not self._reached(steps.latest(), stamp) and steps.wait(STEPS_WAIT):
+            steps.latest()
         self._tick()
+
+    @staticmethod
+    def _reached(msg: Any, stamp: float) -> bool:
+        # gait_phase carries its stamp as a float64 of seconds: on the system clock (1.8e9 s)
+        # that resolves about 0.24 us, so compare with a microsecond's slack
+        return msg is not None and ros_io.stamp_to_sec(msg.header.stamp) >= stamp - STAMP_SLACK
 
     def _refresh(self, topic: str) -> None:
         """Convert the newest sample of an input once; a rejected one keeps the last valid."""

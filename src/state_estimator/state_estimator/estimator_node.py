@@ -34,7 +34,6 @@ Frames and conventions (humanoid_common.contract):
 
 from __future__ import annotations
 
-import array
 import math
 import threading
 import time
@@ -54,6 +53,7 @@ from humanoid_common.geometry import quat_to_matrix
 from humanoid_common.robot import load_robot_config
 from humanoid_common.ros_io import (
     Diagnostics,
+    float64_sequence,
     joint_vector,
     make_publisher,
     run_node,
@@ -102,11 +102,6 @@ BATCH_MARGIN = 0.0015  # s before the due stamp
 SENSOR_QUEUE = 10
 JOINT_HISTORY = 20  # joint samples kept to pair each IMU sample with its time's
 GAIT_HISTORY = 10  # gait_phase messages kept (100 Hz planner: 0.1 s)
-
-
-def _doubles(values: np.ndarray) -> array.array:
-    """float64 array -> array('d'): the sequence type rclpy stores without a per-element check."""
-    return array.array("d", np.ascontiguousarray(values, dtype=np.float64).tobytes())
 
 
 def yaw_pose(position: np.ndarray, heading: float) -> Pose:
@@ -381,7 +376,7 @@ class StateEstimatorNode(ControlPathNode):
         # odom last: the planner wakes on it and takes the feet of the same stamp
         self._feet_pub.publish(feet_poses(est, msg.header.stamp))
         self._joints_msg.header.stamp = msg.header.stamp
-        self._joints_msg.position, self._joints_msg.velocity = _doubles(q), _doubles(qd)
+        self._joints_msg.position, self._joints_msg.velocity = float64_sequence(q), float64_sequence(qd)
         self._joints_pub.publish(self._joints_msg)
         self._odom_pub.publish(odometry(est, msg.header.stamp,
                                         imu_covariance(msg.orientation_covariance, self._p["orientation_variance"]),
