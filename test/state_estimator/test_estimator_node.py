@@ -232,7 +232,8 @@ def test_an_imu_sample_waits_for_its_joint_sample_in_wall_time_across_a_clock_ju
 @pytest.mark.parametrize(("rate", "published"), [(100.0, [10.0, 10.01, 10.02]), (0.0, None)])
 def test_odom_goes_out_once_per_control_period(domain_id: int, rate: float, published: list[float] | None) -> None:
     """Every 2 ms sample is filtered; odom goes out on the first sample at or after each
-    10 ms of stamps (publish_rate 100 Hz), or on every sample (publish_rate 0)."""
+    10 ms of stamps (publish_rate 100 Hz), or on every sample (publish_rate 0). Only the
+    published samples are corrected with the leg kinematics; the others are predictions."""
     stamps = [round(10.0 + 0.002 * k, 6) for k in range(12)]  # 10.000 .. 10.022
     est = InProcessEstimator(domain_id, publish_rate=rate, imu_timeout=2.0, max_stamp_age=5.0)
     try:
@@ -240,7 +241,9 @@ def test_odom_goes_out_once_per_control_period(domain_id: int, rate: float, publ
         for t in stamps:
             est.joints(t, ROBOT.q_ref)
             est.imu(t)
-        assert est.node._estimator.updates == len(stamps)
-        assert sorted(est.odom) == (published if published is not None else stamps)
+        corrected = published if published is not None else stamps
+        assert sorted(est.odom) == corrected
+        assert est.node._estimator.updates == len(corrected)
+        assert est.node._estimator.propagations == len(stamps) - len(corrected)
     finally:
         est.close()

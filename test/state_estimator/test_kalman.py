@@ -147,3 +147,37 @@ def test_base_height_above_the_stance_foot() -> None:
     assert base_height_above_stance(0.6, np.array([0.0, 0.1]), np.array([1.0, 0.0])) == pytest.approx(0.6)
     assert base_height_above_stance(0.6, np.array([0.0, 0.1]), np.array([0.5, 0.5])) == pytest.approx(0.55)
     assert base_height_above_stance(0.6, np.array([0.02, 0.1]), np.zeros(2)) == pytest.approx(0.58)  # lower foot
+
+
+def test_propagate_integrates_the_imu_and_the_next_update_corrects_for_the_whole_interval() -> None:
+    """propagate() is the KF time update alone: from rest, 4 samples of 2 ms with 1 m/s^2 of
+    world x acceleration (specific force (1, 0, 9.81) at level attitude) give v = 0.008 m/s
+    and p = a t^2 / 2 = 3.2e-5 m (piecewise-constant acceleration integrates exactly); P grows
+    only by prediction. The update after them scales R to the 10 ms since the correction."""
+    kin = LegKinematics(ROBOT.model_path, ROBOT.joint_names)
+    est = BaseStateEstimator(kin)
+    level, accel = np.array([1.0, 0, 0, 0]), np.array([1.0, 0.0, 9.81])
+    assert not est.propagate(0.002, level, accel, np.ones(2))  # nothing to predict before the first update
+    est.update(0.002, level, np.zeros(3), np.array([0, 0, 9.81]), ROBOT.q_ref, np.zeros(10), np.ones(2))
+    x0, p0 = est.filter.x.copy(), est.filter.P.copy()
+    for _ in range(4):
+        assert est.propagate(0.002, level, accel, np.ones(2))
+    assert est.filter.x[3] - x0[3] == pytest.approx(0.008, abs=1e-15)
+    assert est.filter.x[0] - x0[0] == pytest.approx(0.5 * 1.0 * 0.008**2, abs=1e-15)
+    np.testing.assert_array_equal(est.filter.x[6:], x0[6:])  # feet states: a random walk, not moved
+    assert est.filter.P[3, 3] > p0[3, 3] and est.updates == 1 and est.propagations == 4
+    # the correction: same as predicting the fifth sample and correcting with R at 10 ms
+    reference = LinearKalmanFilter()
+    reference.x, reference.P, reference.initialised = est.filter.x.copy(), est.filter.P.copy(), True
+    est.update(0.002, level, np.zeros(3), accel, ROBOT.q_ref, np.zeros(10), np.ones(2))
+    feet = kin.feet(ROBOT.q_ref, np.zeros(10), np.eye(3), np.zeros(3))
+    reference.predict(0.002, np.array([1.0, 0.0, 0.0]), np.ones(2))
+    reference.shift_feet(np.zeros((2, 3)))
+    reference.correct(reference.measurements(feet.position, feet.velocity, np.ones(2), np.zeros(2)),
+                      measurement_noise(0.01, np.ones(2), reference.cfg))
+    np.testing.assert_allclose(est.filter.P, 0.5 * (reference.P + reference.P.T), rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(est.filter.x, reference.x, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="accel"):
+        est.propagate(0.002, level, np.array([np.nan, 0.0, 9.81]), np.ones(2))
+    with pytest.raises(ValueError, match="correction interval"):
+        est.filter.step(0.01, np.zeros(3), FEET_REL, np.zeros((2, 3)), np.ones(2), np.zeros(2), 0.002)

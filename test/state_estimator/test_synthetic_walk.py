@@ -33,14 +33,18 @@ def walk(kin: LegKinematics) -> SyntheticWalk:
 
 
 def run(kin: LegKinematics, walk: SyntheticWalk, dt: float, phase_shift: float = 0.0,
-        contact_check: float = 0.05) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Run the estimator over the walk; returns velocity error (N, 3), height error (N,),
-    foot position error of the trusted foot (N,) in m (NaN when no foot is trusted)."""
+        contact_check: float = 0.05, correct_every: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Run the estimator over the walk, correcting on every correct_every-th sample and only
+    predicting on the others (what the node does between publishes); returns, at the
+    corrected samples, velocity error (N, 3), height error (N,), foot position error of the
+    trusted foot (N,) in m (NaN when no foot is trusted)."""
     est = BaseStateEstimator(kin, EstimatorConfig(contact_height_threshold=contact_check))
     v_err, h_err, f_err = [], [], []
     for i in range(len(walk.t)):
         phase = (walk.phase[i] + phase_shift) % 1.0
         trust = foot_trust(phase, phase < 0.5, phase >= 0.5)
+        if i % correct_every and est.propagate(dt, walk.quat[i], walk.accel[i], trust):
+            continue
         out = est.update(dt, walk.quat[i], walk.gyro[i], walk.accel[i], walk.q[i], walk.qd[i], trust)
         v_err.append(out.velocity - walk.base_velocity[i])
         h_err.append(out.position[2] - walk.base_position[i, 2])
@@ -71,13 +75,15 @@ def test_the_synthetic_sensors_are_consistent(walk: SyntheticWalk, kin: LegKinem
     np.testing.assert_allclose(p_body, expected, atol=1e-9)
 
 
-@pytest.mark.parametrize("rate", [1000, 500])
+@pytest.mark.parametrize(("rate", "correct_every"), [(1000, 1), (500, 1), (500, 5)])
 def test_velocity_and_height_track_the_truth_while_walking(kin: LegKinematics, walk: SyntheticWalk,
-                                                           rate: int) -> None:
+                                                           rate: int, correct_every: int) -> None:
+    """At 1 kHz and 500 Hz samples, corrected on every sample or (500, 5) at 100 Hz with
+    predictions between, as the node runs."""
     stride = 1000 // rate
     sub = SyntheticWalk(**{k: v[::stride] for k, v in walk.__dict__.items()})
-    v_err, h_err, f_err = run(kin, sub, 1.0 / rate)
-    after = sub.t > SETTLE
+    v_err, h_err, f_err = run(kin, sub, 1.0 / rate, correct_every=correct_every)
+    after = sub.t[::correct_every] > SETTLE
     assert np.abs(v_err[after]).max() < 0.02, f"max velocity error {np.abs(v_err[after]).max(axis=0)} m/s"
     assert np.abs(h_err[after]).max() < 0.005, f"max height error {np.abs(h_err[after]).max()} m"
     assert np.nanmax(f_err[after]) < 0.01  # the trusted foot's state is where the foot is

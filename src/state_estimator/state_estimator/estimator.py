@@ -1,6 +1,11 @@
 """The base-state estimator (no ROS): leg kinematics + contact trust + the linear KF.
 
-One update per IMU sample. Inputs are validated here, at the boundary, with messages that
+One filter step per IMU sample: update() (predict with the IMU, correct with the leg
+kinematics) or, for the samples between two control periods, propagate() (predict only:
+no kinematics, no correction). Correcting once per period keeps the information per
+second of a correction every sample (measurement_noise scales R to the interval since the
+last correction) for a fifth of the cost at 500 Hz samples and 100 Hz control; what the
+prediction integrates is the same IMU. Inputs are validated here, at the boundary, with messages that
 name the bad argument; the node only converts messages and counts rejections.
 """
 
@@ -82,13 +87,33 @@ class BaseStateEstimator:
         self._reset_xy: np.ndarray | None = None
         self._last_xy = np.zeros(2)  # m, last good horizontal position (for a numerical reset)
         self._toe_weight: np.ndarray | None = None  # previous update's rolling-contact weights
+        self._since_correction = 0.0  # s predicted by propagate() since the last correction
         self.updates = 0
+        self.propagations = 0
 
     def reset(self, keep_position: bool = False) -> None:
         """Re-initialise at the next update: at the origin, or (keep_position) at the current
         horizontal position so odom does not jump (used when data returns after a gap)."""
         self._reset_xy = self.filter.x[0:2].copy() if keep_position and self.filter.initialised else None
         self.filter.initialised = False
+
+    def propagate(self, dt: float, quat: np.ndarray, accel: np.ndarray, trust: np.ndarray) -> bool:
+        """Predict only, with one IMU sample (the time update of the KF: x <- A x + B a,
+        P <- A P A^T + Q); the next update() corrects for the whole interval. False (nothing
+        done) before the filter is initialised: only update() initialises it.
+
+        dt: s since the previous IMU sample; quat: (4,) w, x, y, z; accel: (3,) m/s^2
+        specific force, body; trust: (2,) schedule trust (the foot process noise).
+        """
+        if not self.filter.initialised:
+            return False
+        quat, accel, trust = _validated(self.kinematics.num_joints, quat=quat, accel=accel, trust=trust)
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be finite and > 0, got {dt!r}")
+        self.filter.predict(dt, world_acceleration(quat_to_matrix(quat), accel), np.clip(trust, 0.0, 1.0))
+        self._since_correction += dt
+        self.propagations += 1
+        return True
 
     def update(
         self, dt: float, quat: np.ndarray, gyro: np.ndarray, accel: np.ndarray,
@@ -115,9 +140,10 @@ class BaseStateEstimator:
         else:
             self._follow_contact_point(feet)
             status = self.filter.step(dt, world_acceleration(rotation, accel), feet.position, feet.velocity,
-                                      trust, ground)
+                                      trust, ground, correction_interval=self._since_correction + dt)
             if status == "reset":  # numerically lost: start again from the kinematics, here
                 self.filter.initialise(feet.position, trust, ground, self._last_xy)
+        self._since_correction = 0.0
         self._last_xy = self.filter.x[0:2].copy()
         self._toe_weight = feet.toe_weight
         self.updates += 1

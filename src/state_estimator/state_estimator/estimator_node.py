@@ -1,8 +1,9 @@
 """The state_estimator node (`ros2 run state_estimator state_estimator`): a thin shell.
 
-Subscribes imu/data (one filter update per sample), joint_states (mapped by name; each IMU
-sample is paired with the joint sample of its stamp, waiting up to joint_wait of wall time
-for it, see inputs.ImuJointPairing) and gait_phase (the newest stamped before the IMU
+Subscribes imu/data (one filter step per sample: a full update on each sample due for
+publishing, paired with the joint sample of its stamp, waiting up to joint_wait of wall
+time for it, see inputs.ImuJointPairing; a prediction only on the samples between),
+joint_states (mapped by name) and gait_phase (the newest stamped before the IMU
 sample); publishes feet, estimator/joint_states (the joint sample it fused: the policy's
 joint state at the control rate) and odom (the planner's trigger, last) at publish_rate,
 stamped with the IMU sample they estimate, and diagnostics; serves estimator/reset.
@@ -336,16 +337,41 @@ class StateEstimatorNode(ControlPathNode):
             self._reject("imu", problem)
             return
         self._last_imu_stamp, self._last_imu_rx = stamp, now
+        if not self._publish_due(stamp):  # between two publishes: the IMU alone, no joint sample needed
+            for sample in self._pairing.release_held():
+                self._filter(sample, now)
+            self._propagate(msg, stamp)
+            return
         for sample in self._pairing.add_imu(stamp, msg, self._steady_now()):
             self._filter(sample, now)
 
-    def _filter(self, sample: PairedImu[Any, tuple[np.ndarray, np.ndarray]], now: float) -> None:
-        """One filter update from an accepted IMU sample and its joint sample."""
-        stamp, joints = sample.stamp, sample.joints
+    def _since_filtered(self, stamp: float) -> float | None:
+        """dt (s) from the IMU sample the filter last took to this one; None after a gap of
+        more than imu_timeout (or at the first sample), when the filter starts again from
+        the kinematics, never from a stale state."""
         dt = None if self._last_filtered_stamp is None else stamp - self._last_filtered_stamp
         self._last_filtered_stamp = stamp
         if dt is None or dt > self._p["imu_timeout"]:
-            self._estimator.reset(keep_position=True)  # start again from the kinematics, never from a stale state
+            self._estimator.reset(keep_position=True)
+            return None
+        return dt
+
+    def _propagate(self, msg: Any, stamp: float) -> None:
+        """Prediction only, for an IMU sample between two publishes (estimator.propagate)."""
+        dt = self._since_filtered(stamp)
+        if dt is None:
+            return
+        quat, _, accel = imu_vectors(msg)
+        try:
+            self._estimator.propagate(dt, np.array(quat), np.array(accel), self._trust(stamp))
+        except ValueError as err:
+            self._reject("estimator", "bad_input", str(err))
+
+    def _filter(self, sample: PairedImu[Any, tuple[np.ndarray, np.ndarray]], now: float) -> None:
+        """One filter update (prediction and correction) from an IMU sample due for
+        publishing and its joint sample; then the messages."""
+        stamp, joints = sample.stamp, sample.joints
+        dt = self._since_filtered(stamp)
         if joints is None:
             self._set_state("waiting", "warn", "waiting for joint_states")
             return
@@ -371,8 +397,6 @@ class StateEstimatorNode(ControlPathNode):
         was = self.state
         self._set_state("running", "ok", "estimating" if was == "waiting" else f"estimating again after {was}")
         self._last = est
-        if not self._publish_due(stamp):
-            return
         # odom last: the planner wakes on it and takes the feet of the same stamp
         self._feet_pub.publish(feet_poses(est, msg.header.stamp))
         self._joints_msg.header.stamp = msg.header.stamp

@@ -250,17 +250,21 @@ class LinearKalmanFilter:
             self.x[foot] += shift[i]
 
     def step(self, dt: float, accel_world: np.ndarray, feet_rel: np.ndarray, feet_vel: np.ndarray,
-             trust: np.ndarray, ground: np.ndarray) -> str:
+             trust: np.ndarray, ground: np.ndarray, correction_interval: float | None = None) -> str:
         """One filter cycle: predict with a, correct with the leg kinematics, check P.
 
         dt: s (> 0); accel_world: (3,) m/s^2; feet_rel, feet_vel: (2, 3) m, m/s world axes;
-        trust: (2,) in [0, 1]; ground: (2,) m. Returns the check() status.
+        trust: (2,) in [0, 1]; ground: (2,) m; correction_interval: s since the previous
+        correction (default dt; longer when IMU samples in between were only predicted), the
+        interval measurement_noise scales R to. Returns the check() status.
         """
         if not self.initialised:
             raise RuntimeError("LinearKalmanFilter.step before initialise()")
-        if not (np.isfinite(dt) and dt > 0.0):
-            raise ValueError(f"dt must be finite and > 0, got {dt!r}")
+        interval = dt if correction_interval is None else correction_interval
+        if not (np.isfinite(dt) and dt > 0.0 and np.isfinite(interval) and interval >= dt):
+            raise ValueError(f"dt must be finite and > 0 and at most the correction interval, got {dt!r}, {interval!r}")
         trust = np.clip(np.asarray(trust, dtype=float), 0.0, 1.0)
         self.predict(dt, accel_world, trust)
-        self.correct(self.measurements(feet_rel, feet_vel, trust, ground), measurement_noise(dt, trust, self.cfg))
+        self.correct(self.measurements(feet_rel, feet_vel, trust, ground),
+                     measurement_noise(interval, trust, self.cfg))
         return self.check()
