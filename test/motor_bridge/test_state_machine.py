@@ -187,6 +187,17 @@ def test_loop_on_the_virtual_bus_gets_every_reply(virtual_map) -> None:
             assert emu.serve_once() == 10
             assert loop.receive_until(loop.clock() + 0.05)
         assert core.joint_state() is not None and len(loop.stats.latencies) == 50
+        first = loop.stats.window()  # the 5 cycles' replies were timed, not counted as cycles
+        assert (first.cycles, first.complete, len(first.latencies)) == (0, 0, 50)
+        assert math.isnan(first.complete_share)
+        loop.send_cycle()
+        emu.serve_once()
+        assert loop.receive_until(loop.clock() + 0.05)
+        loop.stats.cycles, loop.stats.complete = loop.stats.cycles + 4, loop.stats.complete + 3  # as run() counts
+        second = loop.stats.window()
+        assert (second.cycles, second.complete, len(second.latencies)) == (4, 3, 10)
+        assert second.complete_share == 0.75
+        assert second.latencies == list(loop.stats.latencies)[-10:]
     finally:
         for bus in [*host.values(), *served.values()]:
             bus.shutdown()

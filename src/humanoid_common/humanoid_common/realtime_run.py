@@ -22,6 +22,7 @@ diagnostics' `target_age_*` (sim bridge) figure.
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import re
@@ -29,7 +30,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -136,7 +137,7 @@ class _Probe:
     HOPS = ("sensor -> estimator out (odom written)", "sensor -> planner out (gait_phase written)",
             "sensor -> policy out (joint_targets written)")
 
-    def __init__(self, domain_id: int) -> None:
+    def __init__(self, domain_id: int, release_on_targets: bool = True) -> None:
         from geometry_msgs.msg import Twist
 
         from humanoid_common import ros_io
@@ -152,7 +153,12 @@ class _Probe:
         self.counting = False
         self.report = RunReport(hops={h: HopTimes() for h in self.HOPS})
         self._last_xy: np.ndarray | None = None
-        self.released = False  # the release reported or joint_targets seen (either may be missed while matching)
+        # the release reported or (sim bridge: the first target lets the harness go) joint_targets
+        # seen: either may be missed while the probe's subscriptions match
+        self.released = False
+        self.release_on_targets = release_on_targets
+        self.targets_seen = False
+        self.bridge_active = False  # motor_bridge reported 'active' (the can path's enable ramp is done)
         self.start_trips: list[str] = []  # damping or falls before the measured window
 
     def _on_diag(self, msg: object) -> None:
@@ -161,18 +167,36 @@ class _Probe:
             text = f"{status.hardware_id}: {status.message}"
             if status.message.startswith("running: released"):
                 self.released = True
+            if status.hardware_id == "motor_bridge" and status.message.startswith("active"):
+                self.bridge_active = True
+            if "cycles_complete_share" in values:  # motor_bridge's timing report
+                self.report.bridge.update({k: v for k, v in values.items() if k.startswith("cycles_")
+                                           or k.startswith("reply_latency")})
             if not self.counting:
                 if "-> damping" in status.message or status.message.startswith("fallen"):
                     self.start_trips.append(text)
                 continue
-            if "real-time factor" in status.message:  # the periodic rate report, not an event
-                pass
+            if "real-time factor" in status.message or "cycles_complete_share" in values:
+                pass  # the periodic rate and bus timing reports, not events
             elif "-> damping" in status.message or status.message.startswith(("fallen", "damping")):
                 self.report.trips.append(text)
             if status.message.startswith("fallen"):
                 self.report.fell = True
             if "target_age_median_ms" in values:
                 self.report.bridge = {k: v for k, v in values.items() if k.startswith(("target_age", "real_time"))}
+
+    def trigger(self, service: str) -> bool:
+        """Call a std_srvs/Trigger service; True if it answered success (False: not up or refused)."""
+        from std_srvs.srv import Trigger
+
+        client = self.ros.node.create_client(Trigger, service)
+        try:
+            if not client.service_is_ready():
+                return False
+            answer = self.ros.call(client, Trigger.Request())
+            return bool(answer.success)
+        finally:
+            self.ros.node.destroy_client(client)
 
     def send(self, velocity: tuple[float, float]) -> None:
         msg = self.twist()
@@ -197,7 +221,8 @@ class _Probe:
             if self.counting:
                 self.report.hops[self.HOPS[1]].values.append(1e3 * (info["source_timestamp"] * 1e-9 - stamp))
         for msg, info in self.readers["joint_targets"].take_all_info():
-            self.released = True  # the first target lets the harness go
+            self.targets_seen = True
+            self.released = self.released or self.release_on_targets
             if self.counting:
                 self.report.targets += 1
                 self.report.hops[self.HOPS[2]].values.append(1e3 * (info["source_timestamp"] * 1e-9 - _stamp(msg)))
@@ -215,15 +240,25 @@ def run_graph(domain_id: int, seconds: float, launch_args: Sequence[str] = (), l
     with open(log, "w", encoding="utf-8") as out:
         launcher = subprocess.Popen([sys.executable, "-m", "humanoid_common.launcher", *launch_args], stdout=out,
                                     stderr=subprocess.STDOUT, env=ros_env(domain_id), start_new_session=True)
-    probe = _Probe(domain_id)
+    can = "can" in [b for a, b in itertools.pairwise(launch_args) if a == "--bridge"]
+    probe = _Probe(domain_id, release_on_targets=not can)
     script = walk_script(seconds)
     try:
         end = time.monotonic() + START_TIMEOUT
-        while not probe.released and not probe.start_trips:
-            if time.monotonic() > end or launcher.poll() is not None:
-                raise RuntimeError(f"the graph did not release the robot within {START_TIMEOUT:.0f} s (log: {log})")
-            probe.ros.spin_for(PROBE_PERIOD)
-            probe.drain()
+
+        def wait(condition: Callable[[], bool], what: str) -> None:
+            while not condition() and not probe.start_trips:
+                if time.monotonic() > end or launcher.poll() is not None:
+                    raise RuntimeError(f"{what} within {START_TIMEOUT:.0f} s of the start (log: {log})")
+                probe.ros.spin_for(PROBE_PERIOD)
+                probe.drain()
+
+        if can:  # as on the robot: enable the motors, let the policy take over, then let go
+            wait(lambda: probe.trigger("bridge/enable"), "motor_bridge did not accept bridge/enable")
+            wait(lambda: probe.bridge_active, "motor_bridge did not become active")
+            wait(lambda: probe.targets_seen, "the policy sent no joint_targets")
+            wait(lambda: probe.trigger("sim/release"), "the simulator did not accept sim/release")
+        wait(lambda: probe.released, "the graph did not release the robot")
         probe.ros.spin_for(settle)
         probe.drain()
         if probe.start_trips:  # tripped or fell while starting: that is the run's result

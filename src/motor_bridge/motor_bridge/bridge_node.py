@@ -29,6 +29,9 @@ from motor_bridge.transport import open_bus
 
 EVENT_PERIOD = 0.02  # s, how often state changes are forwarded to diagnostics
 THROTTLE = 1.0  # s, at most one report per kind of bad input in this time
+# share of bus cycles with every reply in time below which the timing report warns (a cycle
+# without its replies leaves the joint state that cycle old: the estimator's input ages)
+COMPLETE_SHARE_OK = 0.99
 
 
 def declare_config_file(node: Node) -> Path:
@@ -138,15 +141,28 @@ class MotorBridgeNode(Node):
         self._diag.report(event.level, event.message, state=state)
 
     def _report_counters(self) -> None:
-        """Once a second, a diagnostics entry with the counters if a bad-input counter moved."""
+        """Once a second: the bus timing of the last second (warn below COMPLETE_SHARE_OK of
+        cycles complete while the motors are driven) and, if a bad-input counter moved, the
+        counters."""
         with self.loop.lock:
             counters = dict(self.core.counters.values)
             state = self.core.state.value
+            window = self.loop.stats.window()
+        stats = self.loop.stats
+        share = window.complete_share
+        driven = state in ("enabling", "active", "damping")
+        late = driven and not share >= COMPLETE_SHARE_OK
+        ms = 1e3 * np.array(window.latencies) if window.latencies else np.full(1, np.nan)
+        self._diag.report("warn" if late else "ok",
+                          f"{state}: {100 * share:.1f} % of {window.cycles} cycles complete in the last second",
+                          cycles_complete_share=f"{share:.4f}", cycles=window.cycles, cycles_total=stats.cycles,
+                          cycles_complete_total=stats.complete, overruns=stats.overruns,
+                          reply_latency_median_ms=f"{np.median(ms):.3f}",
+                          reply_latency_p99_ms=f"{np.percentile(ms, 99):.3f}")
         bad = {k: v for k, v in counters.items() if k not in ("frames_sent", "replies")}
         if bad == self._last_bad:
             return
         self._last_bad = bad
-        stats = self.loop.stats
         self._diag.report("error" if state == "fault" else "warn" if any(bad.values()) else "ok",
                           f"{state}: cycles {stats.cycles}, complete {stats.complete}",
                           overruns=stats.overruns, **counters)

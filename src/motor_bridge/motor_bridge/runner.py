@@ -6,6 +6,7 @@ cores: `BridgeCore` (state_machine) and `MotorEmulator` (emulator).
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections import deque
@@ -19,6 +20,20 @@ from motor_bridge.state_machine import BridgeCore
 from motor_bridge.transport import wait_readable
 
 
+@dataclass(frozen=True)
+class CycleWindow:
+    """The cycles since the previous window: how many, how many complete, reply latencies (s)."""
+
+    cycles: int
+    complete: int
+    latencies: list[float]
+
+    @property
+    def complete_share(self) -> float:
+        """Share of the cycles whose every reply arrived in time (NaN without cycles)."""
+        return self.complete / self.cycles if self.cycles else math.nan
+
+
 @dataclass
 class CycleStats:
     """Per-cycle timing: complete = every motor's reply arrived before the next cycle."""
@@ -26,7 +41,22 @@ class CycleStats:
     cycles: int = 0
     complete: int = 0
     latencies: deque[float] = field(default_factory=lambda: deque(maxlen=200_000))  # s, send -> reply
+    latency_count: int = 0  # replies timed since the start (the deque keeps the newest)
     overruns: int = 0  # cycles started late by more than one period
+    _marks: tuple[int, int, int] = (0, 0, 0)  # cycles, complete, latency_count at the last window
+
+    def add_latency(self, seconds: float) -> None:
+        self.latencies.append(seconds)
+        self.latency_count += 1
+
+    def window(self) -> CycleWindow:
+        """The cycles and replies since the previous call (since the start at the first)."""
+        cycles, complete, count = self._marks
+        fresh = min(self.latency_count - count, len(self.latencies))
+        out = CycleWindow(self.cycles - cycles, self.complete - complete,
+                          list(self.latencies)[len(self.latencies) - fresh:] if fresh else [])
+        self._marks = (self.cycles, self.complete, self.latency_count)
+        return out
 
 
 class BridgeLoop:
@@ -92,7 +122,7 @@ class BridgeLoop:
                 i = self.core.on_reply(name, msg.arbitration_id, bytes(msg.data), now)
             if i is not None and i in pending:
                 pending.discard(i)
-                self.stats.latencies.append(now - self._sent_at[i])
+                self.stats.add_latency(now - self._sent_at[i])
 
     def run(self, stop: threading.Event, after_cycle: Callable[[], None] | None = None,
             cycles: int | None = None) -> None:
