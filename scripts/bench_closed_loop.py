@@ -10,6 +10,7 @@ bridge's receipt of the targets (its diagnostics), each node's CPU share of one 
 the load average. Nothing else should run beside it.
 
 Usage:  source scripts/env.sh && python scripts/bench_closed_loop.py [--seconds 60] [--bridge can] [--runs 1]
+        [--single-process]
 """
 
 from __future__ import annotations
@@ -28,8 +29,11 @@ def main() -> int:
     parser.add_argument("--domain", type=int, default=97)
     parser.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
                         help="passed to launch_graph --set")
+    parser.add_argument("--single-process", action="store_true",
+                        help="launch_graph --single-process: every node in one process (CPU: the one process)")
     args = parser.parse_args()
-    launch = ["--bridge", args.bridge, *(a for s in args.set for a in ("--set", s))]
+    launch = ["--bridge", args.bridge, *(a for s in args.set for a in ("--set", s)),
+              *(["--single-process"] if args.single_process else [])]
     failed = 0
     for run in range(args.runs):
         try:

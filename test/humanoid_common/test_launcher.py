@@ -61,3 +61,44 @@ def test_launcher_rejects_unknown_executable_before_starting(tmp_path: Path, dom
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 2
     assert "'bad'" in out and "started" not in out
+
+
+@pytest.mark.parametrize("bridge", ["sim", "can"])
+def test_every_node_of_the_default_graph_can_run_in_the_single_process(bridge: str) -> None:
+    from rclpy.node import Node
+
+    from humanoid_common.graph import load_graph
+    from humanoid_common.single_process import component_class
+
+    graph = load_graph(bridge=bridge)
+    for node in graph.nodes:
+        assert issubclass(component_class(node.package, node.executable), Node), node.name
+    with pytest.raises(ValueError, match="cannot run in the single process"):
+        component_class("humanoid_common", "run")
+
+
+@pytest.mark.ros
+def test_single_process_runs_each_node_with_its_own_name_and_remaps(tmp_path: Path, domain_id: int) -> None:
+    """Two nodes in one process (one launcher child named `graph`): each has the name and
+    the remaps its own process would have had, and SIGINT stops them with status 0."""
+    from humanoid_common.testing import RosProbe
+
+    graph = _graph(tmp_path, "  - {name: est, package: state_estimator, executable: state_estimator,"
+                             " remaps: {odom: est/odom}}\n"
+                             "  - {name: plan, package: lip_footstep_planner, executable: footstep_planner}\n")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "humanoid_common.launcher", "--graph", str(graph), "--single-process"],
+        env=ros_env(domain_id), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )
+    probe = RosProbe(domain_id)
+    try:
+        probe.spin_until(lambda: {"est", "plan"} <= set(probe.node.get_node_names()), 60.0, "both nodes")
+        probe.wait_for_publishers("/est/odom", timeout=10.0)
+        assert probe.node.count_publishers("/odom") == 0  # the remap applies to est only
+    finally:
+        probe.close()
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0, out
+    started = [line for line in out.splitlines() if line.startswith("[launch] started")]
+    assert len(started) == 1 and "humanoid_common.single_process" in started[0], out

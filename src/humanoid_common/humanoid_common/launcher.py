@@ -1,11 +1,13 @@
 """Start the node graph as separate processes, the way `ros2 run` would, and supervise them.
 
     launch_graph [--graph FILE] [--bridge sim|can] [--state-source estimator|ground_truth]
-                 [--set NODE.PARAM=VALUE ...]
+                 [--set NODE.PARAM=VALUE ...] [--single-process]
 
 Every node runs as its own process (executable resolved through the ament index, with
 --ros-args). Logs are streamed prefixed by node name. Ctrl-C (SIGINT/SIGTERM) stops all
 nodes cleanly; if a node dies, the others are stopped and the launcher exits non-zero.
+--single-process runs every node in one process instead (humanoid_common.single_process),
+supervised the same way under the name `graph`.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import yaml
 from humanoid_common.graph import Graph, GraphError, load_graph, validate_executables
 
 STOP_TIMEOUT_S = 5.0
+SINGLE_PROCESS_NAME = "graph"  # the process of --single-process
 
 
 def parse_overrides(items: list[str]) -> dict[str, dict[str, object]]:
@@ -46,23 +49,34 @@ def _stream(name: str, pipe, width: int) -> None:  # type: ignore[no-untyped-def
 class Supervisor:
     """Owns the node processes of one graph."""
 
-    def __init__(self, graph: Graph, executables: dict[str, Path]) -> None:
+    def __init__(self, graph: Graph, executables: dict[str, Path], single_process: list[str] | None = None) -> None:
+        """single_process: the graph's arguments for humanoid_common.single_process, to run
+        every node in one process; None: one process per node."""
         self.graph = graph
         self.executables = executables
+        self.single_process = single_process
         self.procs: dict[str, subprocess.Popen] = {}
         self._stopping = threading.Event()
 
+    def commands(self) -> dict[str, list[str]]:
+        """Process name -> command line."""
+        if self.single_process is not None:
+            return {SINGLE_PROCESS_NAME: [sys.executable, "-m", "humanoid_common.single_process", *self.single_process]}
+        return {node.name: [str(self.executables[node.name]), *node.ros_args(self.graph.namespace,
+                                                                             self.graph.use_sim_time)]
+                for node in self.graph.nodes}
+
     def start(self) -> None:
-        width = max(len(n.name) for n in self.graph.nodes)
-        for node in self.graph.nodes:
-            cmd = [str(self.executables[node.name]), *node.ros_args(self.graph.namespace, self.graph.use_sim_time)]
+        commands = self.commands()
+        width = max(len(name) for name in commands)
+        for name, cmd in commands.items():
             proc = subprocess.Popen(
                 cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
                 start_new_session=True,
             )
-            self.procs[node.name] = proc
-            threading.Thread(target=_stream, args=(node.name, proc.stdout, width), daemon=True).start()
-            print(f"[launch] started {node.name}: {' '.join(cmd)} (pid {proc.pid})", flush=True)
+            self.procs[name] = proc
+            threading.Thread(target=_stream, args=(name, proc.stdout, width), daemon=True).start()
+            print(f"[launch] started {name}: {' '.join(cmd)} (pid {proc.pid})", flush=True)
 
     def wait(self) -> int:
         """Block until a node exits or stop() is called; return the graph's exit status."""
@@ -105,6 +119,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="base state from the estimator (default) or the simulator's ground truth")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE")
     parser.add_argument("--check", action="store_true", help="validate the graph and exit")
+    parser.add_argument("--single-process", action="store_true",
+                        help="every node in one process (one executor, like a component container)")
     args = parser.parse_args(argv)
     try:
         graph = load_graph(args.graph, args.bridge, parse_overrides(args.overrides), args.state_source)
@@ -116,7 +132,9 @@ def main(argv: list[str] | None = None) -> int:
         for node in graph.nodes:
             print(f"{node.name}: {executables[node.name]}")
         return 0
-    supervisor = Supervisor(graph, executables)
+    # the single process parses the same graph arguments
+    single = [a for a in (sys.argv[1:] if argv is None else argv) if a != "--single-process"]
+    supervisor = Supervisor(graph, executables, single if args.single_process else None)
 
     def on_signal(signum: int, _frame: object) -> None:
         print(f"[launch] received signal {signum}; stopping", flush=True)

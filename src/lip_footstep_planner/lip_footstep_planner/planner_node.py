@@ -59,8 +59,10 @@ PARAMETERS: dict[str, Any] = {
 
 
 class PlannerNode(ControlPathNode):
-    def __init__(self) -> None:
-        super().__init__("footstep_planner")
+    def __init__(self, **node_options: Any) -> None:
+        """node_options: rclpy Node keywords (cli_args, context, parameter_overrides): the
+        single-process graph and in-process tests."""
+        super().__init__("footstep_planner", **node_options)
         p = {name: self.declare_parameter(name, default).value for name, default in PARAMETERS.items()}
         self._validate(p)
         self.frame_id: str = p["frame_id"]

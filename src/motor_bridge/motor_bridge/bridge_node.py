@@ -10,6 +10,7 @@ from __future__ import annotations
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import can
 import numpy as np
@@ -43,8 +44,10 @@ def declare_config_file(node: Node) -> Path:
 class MotorBridgeNode(Node):
     """See the module docstring; raises SystemExit with a message on bad configuration."""
 
-    def __init__(self) -> None:
-        super().__init__("motor_bridge")
+    def __init__(self, **node_options: Any) -> None:
+        """node_options: rclpy Node keywords (cli_args, context, parameter_overrides): the
+        single-process graph and in-process tests."""
+        super().__init__("motor_bridge", **node_options)
         path = declare_config_file(self)
         defaults = BridgeSettings()
         values = {k: float(self.declare_parameter(k, float(getattr(defaults, k))).value)

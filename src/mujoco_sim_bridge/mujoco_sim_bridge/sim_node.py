@@ -68,8 +68,10 @@ _RECORD_PERIOD = 1.0 / 30.0  # s of sim time between recorded frames
 class SimBridgeNode(Node):
     """Owns one Simulator; publishes its state, takes targets and commands."""
 
-    def __init__(self) -> None:
-        super().__init__("sim_bridge")
+    def __init__(self, **node_options: Any) -> None:
+        """node_options: rclpy Node keywords (cli_args, context, parameter_overrides): the
+        single-process graph and in-process tests."""
+        super().__init__("sim_bridge", **node_options)
         self.cfg: NodeConfig = node_config_from_params(self._declare_parameters())
         self.robot = load_robot_config()
         self.sim = Simulator(self.robot, self.cfg.sim)

@@ -63,8 +63,12 @@ def default_policy_path() -> Path:
 
 
 class PolicyNode(ControlPathNode):
-    def __init__(self) -> None:
-        super().__init__("policy")
+    def __init__(self, **node_options: Any) -> None:
+        """node_options: rclpy Node keywords (cli_args, context, parameter_overrides): the
+        single-process graph and in-process tests."""
+        super().__init__("policy", **node_options)
+        # one thread: a 52-256-10 MLP gains nothing from two, and idle OpenMP workers spin
+        torch.set_num_threads(1)
         self.robot = load_robot_config()
         self.declare_parameter("policy_path", "")
         self.declare_parameter("autostart", "none")  # none | stand | walk
@@ -288,8 +292,6 @@ class PolicyNode(ControlPathNode):
 
 
 def main(args: list[str] | None = None) -> None:
-    # one thread: a 52-256-10 MLP gains nothing from two, and idle OpenMP workers spin
-    torch.set_num_threads(1)
     ros_io.run_node(PolicyNode, args)
 
 
