@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from humanoid_common.realtime_run import run_graph
 
@@ -37,7 +38,7 @@ def main() -> int:
     failed = 0
     for run in range(args.runs):
         try:
-            report = run_graph(args.domain, args.seconds, launch)
+            report = run_graph(args.domain, args.seconds, launch, log=Path(f"/tmp/bench_closed_loop_run{run + 1}.log"))
         except RuntimeError as err:  # the graph did not start: say so and go on with the next run
             print(f"--- run {run + 1} of {args.runs}: {err}", flush=True)
             failed += 1

@@ -77,7 +77,7 @@ def paired_by_stamp(est: np.ndarray, gt: np.ndarray) -> tuple[np.ndarray, np.nda
 
 
 def estimator_errors(e: np.ndarray, g: np.ndarray) -> dict[str, float]:
-    """Estimator against ground truth on paired rows [t, x, y, z, vx, vy, ...] (issue 5, 4b).
+    """Estimator against ground truth on paired rows [t, x, y, z, vx, vy, ...].
 
     Height and planar velocity RMS; drift = how far the estimated xy displacement since the
     first pair ends from the true one (x, y are unobservable: they drift), and that per

@@ -151,6 +151,7 @@ class _Probe:
         self.readers = {t: SampleReader(node, t, depth=READER_DEPTH) for t in ("odom", "gait_phase", "joint_targets")}
         ros_io.make_subscription(node, "diagnostics", self._on_diag, depth=100)
         self.counting = False
+        self._bus_first: tuple[int, int] | None = None  # motor_bridge's cycle totals at the window's first report
         self.report = RunReport(hops={h: HopTimes() for h in self.HOPS})
         self._last_xy: np.ndarray | None = None
         # the release reported or (sim bridge: the first target lets the harness go) joint_targets
@@ -169,9 +170,8 @@ class _Probe:
                 self.released = True
             if status.hardware_id == "motor_bridge" and status.message.startswith("active"):
                 self.bridge_active = True
-            if "cycles_complete_share" in values:  # motor_bridge's timing report
-                self.report.bridge.update({k: v for k, v in values.items() if k.startswith("cycles_")
-                                           or k.startswith("reply_latency")})
+            if "cycles_complete_share" in values and self.counting:  # motor_bridge's timing report, 1 Hz
+                self._bus_timing(values)
             if not self.counting:
                 if "-> damping" in status.message or status.message.startswith("fallen"):
                     self.start_trips.append(text)
@@ -184,6 +184,21 @@ class _Probe:
                 self.report.fell = True
             if "target_age_median_ms" in values:
                 self.report.bridge = {k: v for k, v in values.items() if k.startswith(("target_age", "real_time"))}
+
+    def _bus_timing(self, values: dict[str, str]) -> None:
+        """The window's share of complete bus cycles (from the totals), its worst second and
+        the last second's reply latency."""
+        totals = (int(values["cycles_total"]), int(values["cycles_complete_total"]))
+        self._bus_first = self._bus_first or totals
+        cycles, complete = totals[0] - self._bus_first[0], totals[1] - self._bus_first[1]
+        share = float(values["cycles_complete_share"])
+        worst = min(share, float(self.report.bridge.get("cycles_complete_share_worst_second", "1")))
+        self.report.bridge.update(
+            cycles_in_window=str(cycles),
+            cycles_complete_share_window=f"{complete / cycles:.4f}" if cycles else "n/a",
+            cycles_complete_share_worst_second=f"{worst:.4f}",
+            reply_latency_median_ms_last_second=values["reply_latency_median_ms"],
+            reply_latency_p99_ms_last_second=values["reply_latency_p99_ms"])
 
     def trigger(self, service: str) -> bool:
         """Call a std_srvs/Trigger service; True if it answered success (False: not up or refused)."""
@@ -248,7 +263,11 @@ def run_graph(domain_id: int, seconds: float, launch_args: Sequence[str] = (), l
 
         def wait(condition: Callable[[], bool], what: str) -> None:
             while not condition() and not probe.start_trips:
-                if time.monotonic() > end or launcher.poll() is not None:
+                if launcher.poll() is not None:
+                    tail = log.read_text(encoding="utf-8", errors="replace").splitlines()[-5:]
+                    raise RuntimeError(f"the graph stopped (status {launcher.returncode}) while starting: {what}; "
+                                       f"log {log} ends: " + " | ".join(tail))
+                if time.monotonic() > end:
                     raise RuntimeError(f"{what} within {START_TIMEOUT:.0f} s of the start (log: {log})")
                 probe.ros.spin_for(PROBE_PERIOD)
                 probe.drain()

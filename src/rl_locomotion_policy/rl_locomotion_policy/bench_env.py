@@ -1,4 +1,4 @@
-"""Collection speed of the training environment against raw MuJoCo (issue 6, item 7).
+"""Collection speed of the training environment against raw MuJoCo.
 
     python -m rl_locomotion_policy.bench_env [--num-envs 1024] [--steps 30] [--threads 2]
                                              [--physics-dt 0.002] [--raw-seconds 3] [--replan]

@@ -1,4 +1,4 @@
-"""Evaluation metrics (issue 6, item 6): small pure functions on recorded traces.
+"""Evaluation metrics: small pure functions on recorded traces.
 
 Conventions: time t = 0 at the start of the episode (the gait clock's t' = 0), traces are
 sampled at a fixed interval dt starting at t0, feet are indexed [right, left] as in the

@@ -1,4 +1,4 @@
-"""Evaluate an exported step-tracking policy in MuJoCo at 1 kHz (issue 6, item 6); no ROS.
+"""Evaluate an exported step-tracking policy in MuJoCo at 1 kHz; no ROS.
 
     evaluate [--policy PATH] [--out DIR] [--episodes N] [--scenarios NAME ...] [--seed S]
              [--duration S] [--threads N] [--replan | --step-start] [--speed-integral-gain K]
