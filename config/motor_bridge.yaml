@@ -9,6 +9,7 @@
     motor_timeout: 0.1          # s without a reply from a motor (not disabled) -> fault
     enable_ramp_time: 2.0       # s, enabling ramps from the measured pose to q_ref
     damping_kd: 1.0             # N m s / rad per motor in damping and fault (Kp = 0)
+    shutdown_damping_time: 2.0  # s of damping sent on SIGINT/SIGTERM if the motors are in motor mode
     # --- node (motor_emulator) ---
     emulator_rate: 1000.0       # Hz, rotor dynamics step when not coupled to a simulation
 

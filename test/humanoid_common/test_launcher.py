@@ -102,3 +102,36 @@ def test_single_process_runs_each_node_with_its_own_name_and_remaps(tmp_path: Pa
     assert proc.returncode == 0, out
     started = [line for line in out.splitlines() if line.startswith("[launch] started")]
     assert len(started) == 1 and "humanoid_common.single_process" in started[0], out
+
+
+def test_the_robot_interface_is_stopped_after_the_nodes_that_command_it() -> None:
+    """SIGINT goes to the estimator, planner and policy first; motor_bridge (and the
+    simulator) only once they have exited, so the bridge damps a robot nobody commands."""
+    from humanoid_common.graph import load_graph
+    from humanoid_common.launcher import Supervisor
+
+    events: list[str] = []
+
+    class FakeProcess:
+        def __init__(self, name: str) -> None:
+            self.name, self.running = name, True
+
+        def poll(self) -> int | None:
+            return None if self.running else 0
+
+        def send_signal(self, signum: int) -> None:
+            events.append(f"signal {self.name}")
+
+        def wait(self, timeout: float) -> int:
+            self.running = False
+            events.append(f"exited {self.name}")
+            return 0
+
+    graph = load_graph(bridge="can")
+    assert {n.name for n in graph.nodes if n.robot_interface} == {"hil_sim", "motor_bridge"}
+    supervisor = Supervisor(graph, {})
+    supervisor.procs = {n.name: FakeProcess(n.name) for n in graph.nodes}  # type: ignore[misc]
+    supervisor.stop()
+    last_commander_exit = max(events.index(f"exited {n}") for n in ("state_estimator", "footstep_planner", "policy"))
+    assert events.index("signal motor_bridge") > last_commander_exit, events
+    assert events.index("signal hil_sim") > last_commander_exit, events

@@ -95,6 +95,22 @@ def test_no_targets_for_100_ms_damps() -> None:
     assert any("no joint_targets" in e.message for e in rig.core.drain_events())
 
 
+def test_shutdown_damps_motors_in_motor_mode_and_leaves_resting_ones_alone() -> None:
+    walking = Rig()
+    walking.active()
+    walking.run(0.05, target=ROBOT.q_ref)
+    assert walking.core.damp_for_shutdown(walking.t)
+    walking.run(0.05)  # no more targets: the commands stay damping (Kp = 0, Kd = damping_kd)
+    assert walking.core.state is State.DAMPING and damping(walking.commands())
+    assert any(e.message == "damping: shutting down" for e in walking.core.drain_events())
+    resting = Rig()
+    resting.run(0.02)
+    assert not resting.core.damp_for_shutdown(resting.t)
+    resting.run(0.02)
+    assert resting.core.state is State.DISABLED
+    assert all(c.kp == 0.0 and c.kd == 0.0 for c in resting.commands())  # still rest mode: no motor mode entered
+
+
 def test_nan_target_is_rejected_damps_and_never_reaches_the_bus() -> None:
     rig = Rig()
     rig.active()

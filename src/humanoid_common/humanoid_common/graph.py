@@ -31,6 +31,9 @@ class NodeSpec:
     parameters: dict[str, object] = field(default_factory=dict)
     # A node that may finish (e.g. a scripted driver); its exit status ends the graph.
     finishes_graph: bool = False
+    # The robot interface (an entry for one `bridge:` choice: the simulator, motor_bridge):
+    # stopped last, after the nodes that command it, so it damps the robot on its way down.
+    robot_interface: bool = False
     # Per-node override of the graph's use_sim_time. The clock source (the simulator) must
     # say false: on its own /clock its timers would wait for a clock only they advance.
     use_sim_time: bool | None = None
@@ -116,6 +119,7 @@ def load_graph(
                 arguments=tuple(str(a) for a in entry.get("arguments", [])),
                 parameters={**(entry.get("parameters") or {}), **overrides.get(entry["name"], {})},
                 finishes_graph=bool(entry.get("finishes_graph", False)),
+                robot_interface="bridge" in entry,
                 use_sim_time=None if entry.get("use_sim_time") is None else bool(entry["use_sim_time"]),
             )
         )

@@ -97,12 +97,21 @@ class Supervisor:
         return 0
 
     def stop(self) -> None:
+        """SIGINT to the nodes that command the robot, then to the robot interface (it damps
+        the motors on its way down: motor_bridge's shutdown_damping_time); each stage gets
+        STOP_TIMEOUT_S before SIGKILL."""
         self._stopping.set()
-        for proc in self.procs.values():
+        interface = {n.name for n in self.graph.nodes if n.robot_interface}
+        first = {k: p for k, p in self.procs.items() if k not in interface}
+        self._stop_stage(first)
+        self._stop_stage({k: p for k, p in self.procs.items() if k not in first})
+
+    def _stop_stage(self, procs: dict[str, subprocess.Popen]) -> None:
+        for proc in procs.values():
             if proc.poll() is None:
                 proc.send_signal(signal.SIGINT)
         deadline = time.monotonic() + STOP_TIMEOUT_S
-        for name, proc in self.procs.items():
+        for name, proc in procs.items():
             try:
                 proc.wait(timeout=max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:

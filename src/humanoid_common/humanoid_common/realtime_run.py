@@ -138,6 +138,7 @@ class _Probe:
             "sensor -> policy out (joint_targets written)")
 
     def __init__(self, domain_id: int, release_on_targets: bool = True) -> None:
+        from diagnostic_msgs.msg import DiagnosticStatus
         from geometry_msgs.msg import Twist
 
         from humanoid_common import ros_io
@@ -148,6 +149,7 @@ class _Probe:
         node = self.ros.node
         self.cmd = node.create_publisher(Twist, "cmd_vel", ros_io.topic_qos("cmd_vel"))
         self.twist = Twist
+        self._error_level = DiagnosticStatus.ERROR  # a motor_bridge error while starting (a fault) ends the run
         self.readers = {t: SampleReader(node, t, depth=READER_DEPTH) for t in ("odom", "gait_phase", "joint_targets")}
         ros_io.make_subscription(node, "diagnostics", self._on_diag, depth=100)
         self.counting = False
@@ -173,7 +175,8 @@ class _Probe:
             if "cycles_complete_share" in values and self.counting:  # motor_bridge's timing report, 1 Hz
                 self._bus_timing(values)
             if not self.counting:
-                if "-> damping" in status.message or status.message.startswith("fallen"):
+                bus_fault = status.hardware_id == "motor_bridge" and status.level == self._error_level
+                if "-> damping" in status.message or status.message.startswith("fallen") or bus_fault:
                     self.start_trips.append(text)
                 continue
             if "real-time factor" in status.message or "cycles_complete_share" in values:

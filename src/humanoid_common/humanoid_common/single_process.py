@@ -67,7 +67,9 @@ def run(graph: Any) -> int:
         print(f"single_process: a node could not start: {err}", file=sys.stderr)
         status = 1
     finally:
-        for node in reversed(nodes):
+        # the robot interface last, as launch_graph stops it: it damps the motors on its way down
+        interface = {id(n) for n, spec in zip(nodes, graph.nodes, strict=False) if spec.robot_interface}
+        for node in sorted(reversed(nodes), key=lambda n: id(n) in interface):
             close = getattr(node, "close", None)
             if callable(close):
                 close()

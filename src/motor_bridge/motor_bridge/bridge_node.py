@@ -51,7 +51,8 @@ class MotorBridgeNode(Node):
         path = declare_config_file(self)
         defaults = BridgeSettings()
         values = {k: float(self.declare_parameter(k, float(getattr(defaults, k))).value)
-                  for k in ("rate", "target_timeout", "motor_timeout", "enable_ramp_time", "damping_kd")}
+                  for k in ("rate", "target_timeout", "motor_timeout", "enable_ramp_time", "damping_kd",
+                            "shutdown_damping_time")}
         try:
             self.mmap: MotorMap = load_motor_map(path)
             settings = BridgeSettings(**values)
@@ -90,6 +91,8 @@ class MotorBridgeNode(Node):
         except Exception as err:  # a bug must not leave the motors commanded by a dead loop unnoticed
             self.get_logger().fatal(f"CAN loop stopped: {err!r}; the motor firmware goes limp in 25 ms")
             raise
+        finally:
+            self._stop.set()  # nothing sends any more: close() need not wait
 
     def _publish_state(self) -> None:
         with self.loop.lock:
@@ -99,14 +102,13 @@ class MotorBridgeNode(Node):
         q, dq, tau = state
         msg = JointState(name=list(self.mmap.joint_names), position=q.tolist(), velocity=dq.tolist(),
                          effort=tau.tolist())
-        if not self.context.ok():  # SIGINT shut the context down before close() stopped this thread
-            self._stop.set()
+        if not self.context.ok():  # shutting down: close() damps the motors on this thread, no more messages
             return
         msg.header.stamp = self.get_clock().now().to_msg()
         try:
             self._state_pub.publish(msg)
         except RCLError:  # the context went away between the check and the publish
-            self._stop.set()
+            pass
 
     # --- ROS callbacks ---------------------------------------------------------------------
     def _on_targets(self, msg: JointState) -> None:
@@ -171,7 +173,16 @@ class MotorBridgeNode(Node):
                           overruns=stats.overruns, **counters)
 
     def close(self) -> None:
-        """Stop the CAN thread and close the buses (the firmware watchdog then makes the motors limp)."""
+        """Shutdown (SIGINT, SIGTERM, the graph stopping): motors in motor mode are damped for
+        shutdown_damping_time (the CAN thread keeps sending damping commands), then the CAN
+        thread stops and the buses close; the firmware's 25 ms watchdog then leaves the
+        motors limp (it cannot hold damping without commands). Motors at rest stay at rest."""
+        with self.loop.lock:
+            damping = self._thread.is_alive() and self.core.damp_for_shutdown(time.monotonic())
+            hold = self.core.settings.shutdown_damping_time
+        if damping:
+            self.get_logger().warning(f"shutting down: damping every motor for {hold:g} s")
+            self._stop.wait(hold)  # set early only if the CAN thread dies
         self._stop.set()
         self._thread.join(timeout=1.0)
         for bus in self.buses.values():

@@ -48,10 +48,12 @@ class BridgeSettings:
     motor_timeout: float = 0.1  # s
     enable_ramp_time: float = 2.0  # s
     damping_kd: float = 1.0  # N m s / rad
+    shutdown_damping_time: float = 2.0  # s of damping commands sent on shutdown (motors in motor mode)
     master_id: int = 0  # CAN id of the host
 
     def __post_init__(self) -> None:
-        for name in ("rate", "target_timeout", "motor_timeout", "enable_ramp_time", "damping_kd"):
+        for name in ("rate", "target_timeout", "motor_timeout", "enable_ramp_time", "damping_kd",
+                     "shutdown_damping_time"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be finite and > 0, got {value}")
@@ -173,6 +175,16 @@ class BridgeCore:
         """A send or receive error on `bus` (counted; a motor it silences will fault)."""
         self.counters.add("tx_full" if tx_full else "bus_errors")
         self._emit("warn", "tx_full" if tx_full else "bus_error", f"{bus}: {message}")
+
+    def damp_for_shutdown(self, now: float) -> bool:
+        """Damping before the bridge stops: True if the motors are in motor mode (enabling,
+        active, damping, fault) and now damp, False if they are in rest mode (nothing to do;
+        entering motor mode to damp a resting robot would move nothing and risk a kick)."""
+        if self.state not in COMMANDED:
+            return False
+        if self.state is not State.FAULT and self.state is not State.DAMPING:
+            self._enter(State.DAMPING, now, "warn", "damping: shutting down")
+        return True
 
     def request(self, what: str, now: float) -> tuple[bool, str]:
         """Service request 'enable' | 'damp' | 'disable' | 'zero' -> (success, message)."""
