@@ -143,6 +143,23 @@ class Diagnostics:
             logger.error(message)
 
 
+def refuse_parameter_changes(node: Node) -> None:
+    """Every node reads its parameters once, at start-up: a change at run time (`ros2 param
+    set`) is refused with that reason instead of being accepted and ignored. Call it once the
+    node has declared all its parameters."""
+    from rcl_interfaces.msg import SetParametersResult
+
+    def refuse(params: list[Any]) -> SetParametersResult:
+        names = ", ".join(p.name for p in params)
+        node.get_logger().warning(f"refused a run-time change of {names}: parameters are read at start-up; "
+                                  "restart the node with the new value")
+        return SetParametersResult(successful=False,
+                                   reason=f"{node.get_name()} reads its parameters at start-up only: restart it "
+                                          "with the new value")
+
+    node.add_on_set_parameters_callback(refuse)
+
+
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> None:
     """The main() of every node: init, spin on an explicit executor, clean shutdown.
 
@@ -156,6 +173,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> No
     raised = raise_process_priority()  # before the node's DDS threads start: they inherit it
     try:
         node = make_node()
+        refuse_parameter_changes(node)
         if not raised:
             raise_process_priority(node.get_logger())  # says why
         # Everything built at start-up (torch, MuJoCo models, message classes) moves out of

@@ -43,6 +43,7 @@ def run(graph: Any) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
+    from humanoid_common.ros_io import refuse_parameter_changes
     from humanoid_common.scheduling import raise_process_priority
 
     classes = [component_class(n.package, n.executable) for n in graph.nodes]  # before anything starts
@@ -54,6 +55,7 @@ def run(graph: Any) -> int:
         for spec, cls in zip(graph.nodes, classes, strict=True):
             args = spec.ros_args(graph.namespace, graph.use_sim_time)
             nodes.append(cls(cli_args=args[args.index("--ros-args"):], use_global_arguments=False))
+            refuse_parameter_changes(nodes[-1])
         if not raised:
             raise_process_priority(nodes[0].get_logger())  # says why
         gc.freeze()  # as ros_io.run_node: no full collection over the start-up heap mid-run

@@ -257,6 +257,9 @@ def run(args: argparse.Namespace, domain_id: int) -> tuple[Outcome, DemoMonitor 
         estimator = any(n.name == "state_estimator" for n in graph.nodes)
         problem = wait_for_graph(mon, lambda: launcher.poll() is None, estimator)
         if problem:
+            why = policy_problem(args.out / "launch.log")  # the policy node refuses to start without one
+            if why:
+                return Outcome(EXIT_NO_POLICY, f"the policy did not start: {why}. {NO_POLICY_HINT}"), mon
             return Outcome(EXIT_GRAPH, f"the graph did not come up: {problem} (see {args.out / 'launch.log'})"), mon
         recorded = RECORDED_FROM_START + (("odom", "feet") if estimator else ())
         log = args.out / "bag_record.log"

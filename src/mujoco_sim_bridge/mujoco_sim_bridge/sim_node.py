@@ -426,6 +426,7 @@ def main(args: list[str] | None = None) -> None:
         print(f"sim_bridge: cannot start: {err}", file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(1)
+    ros_io.refuse_parameter_changes(node)
     if not raised:
         raise_process_priority(node.get_logger())  # says why
     gc.freeze()  # as ros_io.run_node: no full collection over the start-up heap mid-run

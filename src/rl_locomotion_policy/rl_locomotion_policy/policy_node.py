@@ -24,7 +24,7 @@ from __future__ import annotations
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 import torch
@@ -80,8 +80,8 @@ class PolicyNode(ControlPathNode):
         self.diag = ros_io.Diagnostics(self, "policy")
         self.lock = threading.Lock()
         self.runtime: PolicyRuntime | None = None
+        self._validate_parameters()
         self._load_policy()
-        self._params_ok = self._validate_parameters()
         self.inputs = Inputs(received={})
         self._joint_index = {n: i for i, n in enumerate(self.robot.joint_names)}
         self._latest: dict[str, Any] = {}  # converted inputs
@@ -110,7 +110,7 @@ class PolicyNode(ControlPathNode):
             self.control_loop = TriggerLoop(self, [(self._readers["gait_phase"], self._on_gait_phase)], self.lock,
                                      "policy", on_idle=self._watchdog, idle_period=idle)
         autostart = self.get_parameter("autostart").value
-        if self.runtime and self._params_ok and autostart in ("stand", "walk"):
+        if self.runtime and autostart in ("stand", "walk"):
             self._change(*self.runtime.request(autostart))
         if self.control_loop is not None:
             self.control_loop.start()
@@ -122,8 +122,7 @@ class PolicyNode(ControlPathNode):
         try:
             policy = load_policy(path, self.robot)
         except (PolicyContractError, FileNotFoundError) as err:
-            self.diag.report("error", f"no policy loaded, staying idle and publishing nothing: {err}")
-            return
+            self._refuse_to_start(f"no policy loaded: {err}")
         forward = policy.warm_up(WARM_UP_CALLS)
         limits = SafetyLimits(max_input_age=float(self.get_parameter("max_input_age").value),
                               confirm_ticks=int(self.get_parameter("confirm_ticks").value))
@@ -131,7 +130,13 @@ class PolicyNode(ControlPathNode):
         self.diag.report("ok", f"loaded policy {path} (commit {policy.contract.training_commit}); "
                                f"warmed up, forward pass {1e3 * forward:.2f} ms")
 
-    def _validate_parameters(self) -> bool:
+    def _refuse_to_start(self, reason: str) -> NoReturn:
+        """A configuration error: say why (diagnostics, log) and exit with status 2, so
+        launch_graph stops the graph and exits non-zero instead of walking without a policy."""
+        self.diag.report("error", f"{reason}; the policy node does not start")
+        raise SystemExit(2)
+
+    def _validate_parameters(self) -> None:
         problems = []
         if self.get_parameter("autostart").value not in ("none", "stand", "walk"):
             problems.append("autostart must be none, stand or walk")
@@ -141,8 +146,7 @@ class PolicyNode(ControlPathNode):
             if not float(self.get_parameter(name).value) > 0.0:
                 problems.append(f"{name} must be positive")
         if problems:
-            self.diag.report("error", "invalid parameters, staying idle: " + "; ".join(problems))
-        return not problems
+            self._refuse_to_start("invalid parameters: " + "; ".join(problems))
 
     # --- inputs -------------------------------------------------------------------------------
 
