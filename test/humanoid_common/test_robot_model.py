@@ -86,3 +86,33 @@ def test_motor_space_pd_equals_transmission_stiffness(model: mujoco.MjModel) -> 
     knee_ankle = measured[np.ix_([3, 4], [3, 4])]
     np.testing.assert_allclose(knee_ankle, [[60.0, 30.0], [30.0, 30.0]], atol=1e-6)
     np.testing.assert_allclose(model.dof_armature[6:], [0.01188, 0.01188, 0.0198, 0.0792, 0.04752] * 2)
+
+
+def _robot_yaml(tmp_path, edit) -> object:  # type: ignore[no-untyped-def]
+    """config/robot.yaml with `edit` applied to its parsed content, the model path absolute."""
+    import yaml
+
+    from humanoid_common.paths import config_file
+
+    raw = yaml.safe_load(config_file("robot.yaml").read_text())
+    raw["model"] = str(ROBOT.model_path)
+    edit(raw)
+    path = tmp_path / "robot.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+def test_a_joint_table_that_does_not_match_the_model_is_refused_at_load(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(ValueError, match=r"9 joints.*missing \['left_ankle'\]"):
+        load_robot_config(_robot_yaml(tmp_path, lambda raw: raw["joints"].pop()))
+    def rename(raw: dict) -> None:
+        raw["joints"][0][0] = "right_hip_yew"
+    with pytest.raises(ValueError, match=r"missing \['right_hip_yaw'\], unknown \['right_hip_yew'\]"):
+        load_robot_config(_robot_yaml(tmp_path, rename))
+    def nan_limit(raw: dict) -> None:
+        raw["joints"][3][2] = float("nan")
+    with pytest.raises(ValueError, match="NaN or infinite"):
+        load_robot_config(_robot_yaml(tmp_path, nan_limit))
+    with pytest.raises(ValueError, match="step_duration must be finite and > 0"):
+        load_robot_config(_robot_yaml(tmp_path, lambda raw: raw.update(step_duration=-0.35)))
+    assert load_robot_config(_robot_yaml(tmp_path, lambda raw: None)).joint_names == ROBOT.joint_names

@@ -23,3 +23,23 @@ def test_a_configuration_error_exits_non_zero_and_says_why(start_node, tmp_path:
     assert not node.alive(), "the policy node kept running: " + node.log()
     assert node.proc.returncode == 2, node.log()
     assert said in node.log() and "does not start" in node.log(), node.log()
+
+
+def test_a_clamped_command_is_logged_with_its_original_value(start_node, probe) -> None:  # type: ignore[no-untyped-def]
+    from geometry_msgs.msg import Twist
+
+    from humanoid_common.ros_io import topic_qos
+
+    node = start_node("rl_locomotion_policy", "policy", ros_args=["-p", "autostart:=none"])
+    cmd = probe.node.create_publisher(Twist, "cmd_vel", topic_qos("cmd_vel"))
+    probe.wait_for_subscribers("cmd_vel", timeout=60.0)
+    msg = Twist()
+    msg.linear.x = 1e9
+
+    def logged() -> bool:
+        cmd.publish(msg)
+        return "clamped to max_speed 2 m/s" in node.log()
+
+    probe.spin_until(logged, 30.0, "the clamp in the policy's log")
+    assert "(1e+09, 0) m/s" in node.log(), node.log()
+    assert node.alive()

@@ -247,3 +247,18 @@ def test_odom_goes_out_once_per_control_period(domain_id: int, rate: float, publ
         assert est.node._estimator.propagations == len(stamps) - len(corrected)
     finally:
         est.close()
+
+
+@pytest.mark.parametrize(("parameter", "value", "said"), [
+    ("orientation_variance", "nan", "orientation_variance must be finite"),
+    ("max_stamp_age", "-1.0", "max_stamp_age must be >= 0"),
+    ("kalman.sensor_velocity", "0.0", "sensor_velocity must be finite and > 0"),
+])
+def test_an_invalid_parameter_stops_the_start_naming_it(start_node, parameter: str, value: str,
+                                                        said: str) -> None:  # type: ignore[no-untyped-def]
+    node = start_node("state_estimator", "state_estimator", ros_args=["-p", f"{parameter}:={value}"])
+    end = time.monotonic() + 60.0
+    while node.alive() and time.monotonic() < end:
+        time.sleep(0.1)
+    assert node.proc.returncode == 2, node.log()
+    assert said in node.log() and "Traceback" not in node.log(), node.log()

@@ -7,8 +7,10 @@ knee-ankle transmission.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
+from xml.etree import ElementTree
 
 import numpy as np
 import yaml
@@ -74,6 +76,29 @@ class RobotConfig:
         return np.clip(q, self.lower, self.upper)
 
 
+def model_joint_names(model: Path) -> list[str]:
+    """Names of the MJCF's body joints (hinges and slides, not the floating base), in file order."""
+    root = ElementTree.parse(model).getroot()
+    worldbody = root.find("worldbody")
+    if worldbody is None:
+        raise ValueError(f"{model}: no <worldbody>")
+    return [j.get("name", "") for j in worldbody.iter("joint") if j.get("type", "hinge") in ("hinge", "slide")]
+
+
+def _check_joints_against_model(path: Path, names: tuple[str, ...], model: Path) -> None:
+    """robot.yaml's joint table must name each joint of the MJCF once: a missing, extra or
+    misspelt row would shift every joint vector of the graph."""
+    if not model.is_file():
+        raise ValueError(f"{path}: model {model} not found")
+    in_model = model_joint_names(model)
+    if len(set(names)) != len(names):
+        raise ValueError(f"{path}: duplicate joint names in {list(names)}")
+    if set(names) != set(in_model):
+        raise ValueError(f"{path}: the joint table ({len(names)} joints) does not match {model.name} "
+                         f"({len(in_model)}): missing {sorted(set(in_model) - set(names))}, "
+                         f"unknown {sorted(set(names) - set(in_model))}")
+
+
 def load_robot_config(path: Path | None = None) -> RobotConfig:
     """Read robot.yaml (default: config_dir()/robot.yaml) and validate it."""
     path = path or config_file("robot.yaml")
@@ -86,12 +111,18 @@ def load_robot_config(path: Path | None = None) -> RobotConfig:
     table = np.array([[float(v) for v in r[1:]] for r in rows])
     if raw["transmission"] not in TRANSMISSIONS:
         raise ValueError(f"{path}: transmission {raw['transmission']!r} not in {TRANSMISSIONS}")
+    if not np.all(np.isfinite(table)):
+        raise ValueError(f"{path}: a joint row holds a NaN or infinite value")
     lower, upper, q_ref = table[:, 0], table[:, 1], table[:, 4]
     if np.any(lower >= upper) or np.any(q_ref < lower) or np.any(q_ref > upper):
         raise ValueError(f"{path}: joint limits must satisfy lower < q_ref < upper")
+    for key in ("kp", "kd", "policy_dt", "physics_dt", "step_duration", "step_width", "base_height"):
+        if not (math.isfinite(float(raw[key])) and float(raw[key]) > 0.0):
+            raise ValueError(f"{path}: {key} must be finite and > 0, got {raw[key]!r}")
     model = Path(raw["model"])
     if not model.is_absolute():
         model = path.parent / model if (path.parent / model).is_file() else config_dir() / model
+    _check_joints_against_model(path, names, model)
     return RobotConfig(
         joint_names=names,
         lower=lower,

@@ -9,6 +9,7 @@ import array
 import gc
 import importlib
 import math
+import sys
 from collections.abc import Callable, Sequence
 from typing import Any, ClassVar
 
@@ -172,7 +173,11 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> No
     node = None
     raised = raise_process_priority()  # before the node's DDS threads start: they inherit it
     try:
-        node = make_node()
+        try:
+            node = make_node()
+        except (ValueError, FileNotFoundError) as err:  # a configuration error: say which, exit non-zero
+            print(f"{getattr(make_node, '__name__', 'node')}: cannot start: {err}", file=sys.stderr, flush=True)
+            raise SystemExit(2) from None
         refuse_parameter_changes(node)
         if not raised:
             raise_process_priority(node.get_logger())  # says why

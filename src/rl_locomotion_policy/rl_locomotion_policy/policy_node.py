@@ -21,6 +21,7 @@ and named in the log once a second.
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from pathlib import Path
@@ -160,12 +161,17 @@ class PolicyNode(ControlPathNode):
             self.get_logger().warning(f"{text} (rejected so far: {self._rejected})")
 
     def _on_cmd_vel(self, msg: Twist) -> None:
+        max_speed = float(self.get_parameter("max_speed").value)
         try:
-            self._command = messages.planar_command(msg, float(self.get_parameter("max_speed").value))
+            self._command = messages.planar_command(msg, max_speed)
         except ValueError as err:
             self._warn(f"rejected cmd_vel: {err}")
             return
         self._command_time = self._now()
+        asked = math.hypot(msg.linear.x, msg.linear.y)
+        if asked > max_speed:  # the teleop should know what it got
+            self.get_logger().warning(f"cmd_vel ({msg.linear.x:.3g}, {msg.linear.y:.3g}) m/s, {asked:.3g} m/s, "
+                                      f"clamped to max_speed {max_speed:g} m/s", throttle_duration_sec=1.0)
 
     def _on_gait_phase(self, _msg: Any) -> None:
         """Control thread: the planner's tick (the reader's newest); its desired_steps,

@@ -224,11 +224,17 @@ class StateEstimatorNode(ControlPathNode):
             for f in KalmanConfig.__dataclass_fields__.values()
         }
         values.update({f"kalman.{k}": v for k, v in kalman.items()})
-        for key in ("imu_timeout", "joint_timeout", "joint_wait", "gait_phase_timeout", "trust_window"):
+        for key, value in values.items():
+            if not math.isfinite(value):
+                raise ValueError(f"parameter {key} must be finite, got {value}")
+        for key in ("imu_timeout", "joint_timeout", "joint_wait", "gait_phase_timeout", "trust_window", "warn_period",
+                    "orientation_variance", "angular_velocity_variance", "contact_blend_width"):
             if not values[key] > 0.0:
                 raise ValueError(f"parameter {key} must be > 0, got {values[key]}")
-        if not values["publish_rate"] >= 0.0:
-            raise ValueError(f"parameter publish_rate must be >= 0 (0: every IMU sample), got {values['publish_rate']}")
+        for key, zero in (("publish_rate", "every IMU sample"), ("max_stamp_age", "no stamp age check"),
+                          ("gait_phase_max_extrapolation", "no extrapolation")):
+            if not values[key] >= 0.0:
+                raise ValueError(f"parameter {key} must be >= 0 (0: {zero}), got {values[key]}")
         return values
 
     def _config(self) -> EstimatorConfig:
