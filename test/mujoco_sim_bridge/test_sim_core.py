@@ -163,6 +163,18 @@ def test_reset_returns_to_the_harness_pose_and_keeps_the_clock(sim: Simulator) -
     assert sim.time == pytest.approx(t)
 
 
+def test_after_a_reset_only_release_lets_go(sim: Simulator) -> None:
+    sim.set_targets(Q_REF)  # at start the first target releases
+    assert sim.state is SimState.RUNNING
+    sim.reset()
+    sim.set_targets(Q_REF + 0.01)  # a policy still publishing: the targets apply, the harness holds
+    sim.step(sim.steps_per_policy)
+    assert sim.state is SimState.HELD and harness_engaged(sim.model, sim.data)
+    np.testing.assert_allclose(sim.targets, Q_REF + 0.01)
+    sim.release()
+    assert sim.state is SimState.RUNNING and not harness_engaged(sim.model, sim.data)
+
+
 def test_push_changes_base_velocity(sim: Simulator) -> None:
     sim.release()
     before = sim.ground_truth().base_lin_vel

@@ -73,11 +73,14 @@ def test_lockstep_node_advances_one_period_per_target_and_damps_when_targets_sto
     )
     assert list(joints[-1].name) == list(ROBOT.joint_names) and len(joints[-1].effort) == 10
 
-    # a bad target is rejected with a warning, not a crash
+    # a bad target is rejected with a warning, not a crash, and advances no physics
+    before = stamp(joints[-1])
     targets.publish(JointState(name=["nope"], position=[0.0]))
     probe.spin_until(
         lambda: any("rejected" in s.message for d in diagnostics for s in d.status), 10.0, "a rejection warning"
     )
+    probe.spin_for(0.2)  # well inside the 1 s lockstep_timeout
+    assert stamp(joints[-1]) == pytest.approx(before, abs=1e-9), "a rejected target stepped physics"
     # targets stop: after the wall-clock timeout it carries on, and 100 ms of sim time later damps
     probe.spin_until(lambda: "damping" in _states(diagnostics), 15.0, "diagnostics: damping")
 
@@ -85,6 +88,11 @@ def test_lockstep_node_advances_one_period_per_target_and_damps_when_targets_sto
     for service, state in (("sim/reset", "held"), ("sim/release", "running"), ("bridge/damp", "damping")):
         answer = probe.call(probe.node.create_client(Trigger, service), Trigger.Request())
         assert answer.success and f"state {state}" in answer.message, answer.message
+        if service == "sim/reset":  # back in the harness, a target moves the joints but does not let go
+            seen = len(diagnostics)
+            send_target()
+            probe.spin_for(0.3)
+            assert "running" not in _states(diagnostics[seen:]), _states(diagnostics[seen:])
     push = ros_io.make_publisher(probe.node, "sim/push")
     probe.wait_for_subscribers("sim/push")
     push.publish(Vector3(x=float("nan")))  # rejected, no crash

@@ -66,7 +66,7 @@ TOPICS: dict[str, Topic] = {
 SERVICES: dict[str, tuple[str, str]] = {
     # name: (owner, description)
     "sim/release": ("mujoco_sim_bridge", "release the harness"),
-    "sim/reset": ("mujoco_sim_bridge", "put the robot back in the harness at q_ref"),
+    "sim/reset": ("mujoco_sim_bridge", "put the robot back in the harness at q_ref, held until sim/release"),
     "bridge/enable": ("motor_bridge", "enter motor mode and ramp to q_ref"),
     "bridge/damp": ("both bridges", "all joints to damping (Kp = 0, Kd > 0)"),
     "bridge/disable": ("motor_bridge", "exit motor mode"),

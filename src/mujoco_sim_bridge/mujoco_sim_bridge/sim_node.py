@@ -117,7 +117,8 @@ class SimBridgeNode(Node):
             ros_io.make_subscription(self, "joint_targets", self._on_hil_target)
         ros_io.make_subscription(self, "sim/push", self._on_push)
         self.create_service(Trigger, "sim/release", self._srv(self.sim.release, "released"))
-        self.create_service(Trigger, "sim/reset", self._srv(self.sim.reset, "reset to the harness at q_ref"))
+        self.create_service(Trigger, "sim/reset",
+                            self._srv(self.sim.reset, "reset to the harness at q_ref, held until sim/release"))
         if self._hil is None:
             self.create_service(Trigger, "bridge/damp", self._srv(self.sim.damp, "damping (until sim/reset)"))
 
@@ -361,7 +362,9 @@ class SimBridgeNode(Node):
             q = ros_io.joint_vector(msg, "position", self._index, self.robot.num_joints)
             self.sim.set_targets(q)
         except (ValueError, TypeError, TargetError) as err:
+            # a refused target is no command: in lockstep it advances no physics either
             self._warn("joint_targets", f"joint_targets rejected, keeping the last valid: {err}")
+            return
         self._report_state()
         if self.cfg.timing_mode == "lockstep":
             self._last_target_wall = time.monotonic()

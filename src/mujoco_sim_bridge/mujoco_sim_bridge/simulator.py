@@ -146,6 +146,7 @@ class Simulator:
         self._last_target_time = 0.0
         self.targets = robot.q_ref.copy()
         self.reset(keep_time=False)
+        self._held_until_release = False  # at start the first valid target lets go (release_on_target)
 
     # --- commands ---------------------------------------------------------------------
     @property
@@ -153,7 +154,9 @@ class Simulator:
         return float(self.data.time)
 
     def reset(self, keep_time: bool = True) -> None:
-        """Back into the harness at q_ref, PD on. Sim time keeps running (ROS clocks must not jump back)."""
+        """Back into the harness at q_ref, PD on, held until release(): a policy still
+        publishing targets must not pull the robot out of the harness the moment it is
+        back. Sim time keeps running (ROS clocks must not jump back)."""
         now = self.time if keep_time else 0.0
         mujoco.mj_resetData(self.model, self.data)
         self.data.time = now
@@ -162,6 +165,7 @@ class Simulator:
         engage_harness(self.model, self.data, qpos[:3], qpos[3:7])
         self._set_gains(damping=False)
         self._latched = False
+        self._held_until_release = True
         self._apply_targets(self.robot.q_ref)
         self._last_target_time = now
         self._set_state(SimState.HELD, "reset")
@@ -170,6 +174,7 @@ class Simulator:
     def release(self) -> None:
         """Let go of the base (HELD -> RUNNING); the watchdog starts counting now."""
         if self.state is SimState.HELD:
+            self._held_until_release = False
             release_harness(self.model, self.data)
             self._last_target_time = self.time
             self._set_state(SimState.RUNNING, "released")
@@ -191,7 +196,8 @@ class Simulator:
         """New q_des (rad). With names, q_des[k] belongs to joint names[k] (all joints needed).
 
         TargetError on bad input; the previous valid targets stay in force.
-        A valid target releases the harness (if release_on_target) and ends watchdog damping.
+        A valid target releases the harness (if release_on_target, and not after a reset:
+        then only release() does) and ends watchdog damping.
         """
         if names is not None:
             if len(names) != len(q_des):
@@ -204,7 +210,7 @@ class Simulator:
         q = validate_targets(self.robot, q_des)
         self._apply_targets(q)
         self._last_target_time = self.time
-        if self.state is SimState.HELD and self.release_on_target:
+        if self.state is SimState.HELD and self.release_on_target and not self._held_until_release:
             self.release()
         elif self.state is SimState.DAMPING and not self._latched:
             self._set_gains(damping=False)
