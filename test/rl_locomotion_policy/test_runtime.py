@@ -85,9 +85,29 @@ def test_safety_trips_to_damping(inputs: Inputs, now: float, reason: str) -> Non
     rt, _ = _walking()
     assert rt.step(_inputs(now=now), now).q_des is not None  # targets flowing
     decision = rt.step(inputs, now)
+    for _ in range(rt.limits.fall_confirm_ticks - 1):  # a fall must be seen on consecutive ticks
+        if decision.transition is None:
+            decision = rt.step(inputs, now)
     assert decision.q_des is None and rt.mode is Mode.DAMPING
     assert decision.transition[:2] == (Mode.WALKING, Mode.DAMPING) and reason in decision.transition[2]
     assert rt.step(_inputs(), 1.0).q_des is None  # stays in damping
+
+
+def test_one_fallen_estimate_holds_the_last_targets_and_only_a_confirmed_fall_trips() -> None:
+    """A single odom claiming a 60-degree tilt (a glitch, or a stranger's message) must not
+    damp a walking robot: that tick repeats the last targets; three in a row trip."""
+    rt, policy = _walking(action=0.4)
+    sent = rt.step(_inputs(), 1.0).q_des
+    tilted = _inputs(quat=(np.cos(0.52), np.sin(0.52), 0, 0))
+    held = rt.step(tilted, 1.0)
+    assert held.transition is None and rt.mode is Mode.WALKING
+    np.testing.assert_array_equal(held.q_des, sent)
+    assert len(policy.seen) == 1  # the outlier never reached the network
+    assert rt.step(_inputs(), 1.0).q_des is not None  # upright again: the count starts over
+    decisions = [rt.step(tilted, 1.0) for _ in range(3)]
+    assert [d.transition is None for d in decisions] == [True, True, False]
+    assert "tilt" in decisions[-1].transition[2] and "3 ticks in a row" in decisions[-1].transition[2]
+    assert rt.mode is Mode.DAMPING
 
 
 def test_stale_inputs_at_start_up_wait_instead_of_tripping() -> None:

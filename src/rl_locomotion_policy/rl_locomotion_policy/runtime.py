@@ -2,7 +2,8 @@
 
 States: idle -> standing (policy stepping in place, zero command) -> walking (cmd_vel);
 any state -> damping on a safety trip (stale input, NaN in the observation or the action,
-a fall) or on request; damping stays until reset (-> idle). Start-up cannot trip on age:
+a fall seen on fall_confirm_ticks ticks in a row; the ticks before hold the last targets)
+or on request; damping stays until reset (-> idle). Start-up cannot trip on age:
 until the first targets of a standing or walking spell go out, inputs that are missing or
 older than the limit make the runtime wait (and say for what); from then on a stale input
 trips, since targets that stop are what the bridges' watchdogs damp on. The first targets
@@ -51,6 +52,10 @@ class SafetyLimits:
     max_tilt: float = FALL_MAX_TILT  # |projected gravity x or y| (paper termination)
     min_base_height: float = FALL_MIN_BASE_HEIGHT  # m above the ground (paper termination)
     confirm_ticks: int = 1  # consecutive ticks with fresh inputs before the first targets
+    # consecutive ticks that must see a fall before the trip: one bad estimate (a glitch, a
+    # stranger's odom) is held over instead of damping a walking robot; a real fall takes
+    # hundreds of ms to reach the limits, 3 ticks are 30 ms of it
+    fall_confirm_ticks: int = 3
 
 
 @dataclass
@@ -77,6 +82,8 @@ class PolicyRuntime:
         self.mode = Mode.IDLE
         self.flowing = False  # targets have gone out since the robot last stood or walked
         self._fresh_ticks = 0  # consecutive ticks with every input fresh, before flowing
+        self._fall_ticks = 0  # consecutive ticks whose state says fallen
+        self._last_q: np.ndarray | None = None  # the targets last sent, held over an unconfirmed fall
 
     def request(self, name: str) -> tuple[bool, str, tuple[Mode, Mode] | None]:
         """Apply a service request; (accepted, message, (from, to) or None)."""
@@ -92,6 +99,7 @@ class PolicyRuntime:
 
     def _trip(self, reason: str) -> Decision:
         old, self.mode, self.flowing = self.mode, Mode.DAMPING, False
+        self._fall_ticks = 0
         return Decision(None, (old, Mode.DAMPING, reason))
 
     def step(self, inputs: Inputs, now: float) -> Decision:
@@ -118,8 +126,11 @@ class PolicyRuntime:
         state, command = inputs.state, inputs.command
         height = float(state.base_pos[0, 2] - (0.0 if state.ground_height is None else state.ground_height[0]))
         fell = fall_reason(state.base_quat[0], height, self.limits.max_tilt, self.limits.min_base_height)
-        if fell:
-            return self._trip(f"fall: {fell}")
+        self._fall_ticks = self._fall_ticks + 1 if fell else 0
+        if fell and self._fall_ticks >= self.limits.fall_confirm_ticks:
+            return self._trip(f"fall: {fell} ({self._fall_ticks} ticks in a row)")
+        if fell:  # not confirmed yet: hold the last targets rather than act on the outlier
+            return Decision(self._last_q.copy() if self._last_q is not None and self.flowing else None)
         if self.mode is Mode.STANDING:
             command = StepCommand(command.steps_pos, command.steps_yaw, np.zeros_like(command.velocity), command.phase)
         obs = build_observation(state, command, self.robot.q_ref)
@@ -129,4 +140,5 @@ class PolicyRuntime:
         if not np.all(np.isfinite(action)):
             return self._trip("non-finite action")
         self.flowing = True
-        return Decision(self.policy.joint_targets(action, self.robot)[0])
+        self._last_q = self.policy.joint_targets(action, self.robot)[0]
+        return Decision(self._last_q.copy())
