@@ -35,6 +35,7 @@
     # terrain (height_map topic)
     use_height_map: true
     foot_radius: 0.08            # m, footprint disc checked for flatness
+    max_height_map_cells: 1000000  # larger maps are refused with a logged reason (the simulator publishes 80 x 160)
     max_height_difference: 0.05  # m, max - min height over the footprint of a flat cell
     max_terrain_shift: 0.4       # m, farthest a target moves to the nearest flat cell
     # inputs and run mode

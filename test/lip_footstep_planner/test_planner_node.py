@@ -256,3 +256,15 @@ def test_the_configured_speed_feedback_lengthens_b_x_by_the_correction(start_nod
     omega = math.sqrt(9.81 / (0.62 - 0.0303))
     expected = (1.0 + correction) * 0.35 / (math.exp(omega * 0.35) - 1.0)
     assert np.median(offsets[-100:]) == pytest.approx(expected, abs=1e-3)
+
+
+def test_an_oversized_height_map_is_refused_before_any_work(start_node: Any, harness: Harness) -> None:
+    harness.pubs["height_map"].publish(gap_map())  # 51 x 51 = 2601 cells, latched
+    node = start_node("lip_footstep_planner", "footstep_planner",
+                      ros_args=["-p", "trigger:=odom", "-p", "max_height_map_cells:=1000"])
+    harness.connect()
+    harness.probe.wait_for_subscribers("height_map")
+    harness.probe.spin_until(lambda: "2601 cells" in node.log(), 15.0, "the refusal in the log")
+    assert "max_height_map_cells is 1000" in node.log()
+    harness.wait_for("gait_phase", count=3)  # it plans on, on flat ground
+    assert not harness.diagnostics_with("height map received")

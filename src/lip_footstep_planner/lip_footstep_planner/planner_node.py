@@ -22,6 +22,7 @@ q_ref); velocity: odom's twist (odom frame, per the contract) plus omega x offse
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from typing import Any
@@ -54,6 +55,7 @@ PARAMETERS: dict[str, Any] = {
     "cmd_timeout": 0.5, "cmd_deceleration": 4.0, "odom_timeout": 0.2, "trigger": "timer", "rate": 100.0,
     "frame_id": contract.FRAME_ODOM, "com_offset": [0.0136, 0.0016, -0.0303],
     "use_height_map": True, "foot_radius": 0.08, "max_height_difference": 0.05, "max_terrain_shift": 0.4,
+    "max_height_map_cells": 1_000_000,
     **speed_feedback.PARAMETERS,
 }
 
@@ -117,7 +119,8 @@ class PlannerNode(ControlPathNode):
             raise ValueError(f"replan_mode {p['replan_mode']!r} not in {REPLAN_MODES}")
         if p["trigger"] not in TRIGGERS:
             raise ValueError(f"trigger {p['trigger']!r} not in {TRIGGERS}")
-        for name in ("step_width", "nominal_com_height", "rate", "odom_timeout", "max_step_length"):
+        for name in ("step_width", "nominal_com_height", "rate", "odom_timeout", "max_step_length",
+                     "max_height_map_cells"):
             if not (np.isfinite(p[name]) and p[name] > 0.0):
                 raise ValueError(f"parameter {name} must be positive, got {p[name]}")
         if not 0.0 <= p["min_speed"] < p["max_speed"]:
@@ -172,7 +175,16 @@ class PlannerNode(ControlPathNode):
                 self.feet_time = stamp_to_sec(msg.header.stamp)
 
     def _on_height_map(self, msg: Float32MultiArray) -> None:
-        """Executor thread: the map is analysed outside the lock, so the control thread plans on."""
+        """Executor thread: the map is analysed outside the lock, so the control thread plans on;
+        a map of more than max_height_map_cells cells is refused before any work (the analysis
+        grows with the cells, and this process's control thread shares its interpreter)."""
+        cells = math.prod(d.size for d in msg.layout.dim) if msg.layout.dim else len(msg.data)
+        limit = int(self.get_parameter("max_height_map_cells").value)
+        if cells > limit or len(msg.data) > limit + msg.layout.data_offset:
+            with self.lock:
+                self._warn("height_map", f"height_map rejected (previous map kept): {cells} cells, "
+                                         f"{len(msg.data)} values; max_height_map_cells is {limit}")
+            return
         try:
             terrain = Terrain(ros_convert.height_map(msg), self.terrain_config)
         except ValueError as err:
