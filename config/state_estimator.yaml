@@ -31,6 +31,11 @@
     # tolerates scheduling hiccups on a loaded 2-core machine; <= 0 disables the check
     # (e.g. replaying a bag without use_sim_time).
     max_stamp_age: 0.5
+    # Samples stamped more than this ahead of the node clock are refused as "future" (a wrong
+    # clock or a forged stamp; accepted, it would make the true samples after it look out of
+    # order). On one machine a sample is never ahead; in lockstep /clock may lag the sensors
+    # by a period (graph_demo.yaml raises it). 0: no sample may be ahead.
+    max_stamp_lead: 0.02
     # Minimum period of the throttled warning for rejected input (s).
     warn_period: 1.0
     # Covariances for odom when the IMU message carries none (covariance[0] = -1 or 0):

@@ -199,9 +199,10 @@ def test_an_imu_sample_waits_for_its_joint_sample_in_wall_time_across_a_clock_ju
     time): a replayed bag's /clock jumping between the two must not pair the IMU sample with
     the previous joint sample (it did when the wait ran on the node clock: 0.013 m/s off)."""
     q0, q1 = ROBOT.q_ref.copy(), ROBOT.q_ref + 0.05  # two joint samples that give other feet
-    # imu_timeout 2 s keeps the 1 s clock jump from counting as a lost IMU; max_stamp_age 5 s
-    # keeps the samples fresh; joint_wait 1 s of wall time is far more than the 0.1 s delay
-    params = {"joint_wait": 1.0, "imu_timeout": 2.0, "max_stamp_age": 5.0}
+    # imu_timeout 2 s keeps the 1 s clock jump from counting as a lost IMU; max_stamp_age and
+    # max_stamp_lead 5 s keep the samples fresh and not "future"; joint_wait 1 s of wall time
+    # is far more than the 0.1 s delay
+    params = {"joint_wait": 1.0, "imu_timeout": 2.0, "max_stamp_age": 5.0, "max_stamp_lead": 5.0}
     runs = {}
     for case in ("in order", "late joints, clock jump", "given up"):
         est = InProcessEstimator(domain_id, **(params if case != "given up" else {**params, "joint_wait": 0.02}))
@@ -235,7 +236,7 @@ def test_odom_goes_out_once_per_control_period(domain_id: int, rate: float, publ
     10 ms of stamps (publish_rate 100 Hz), or on every sample (publish_rate 0). Only the
     published samples are corrected with the leg kinematics; the others are predictions."""
     stamps = [round(10.0 + 0.002 * k, 6) for k in range(12)]  # 10.000 .. 10.022
-    est = InProcessEstimator(domain_id, publish_rate=rate, imu_timeout=2.0, max_stamp_age=5.0)
+    est = InProcessEstimator(domain_id, publish_rate=rate, imu_timeout=2.0, max_stamp_age=5.0, max_stamp_lead=5.0)
     try:
         est.set_clock(10.0)
         for t in stamps:
@@ -262,3 +263,23 @@ def test_an_invalid_parameter_stops_the_start_naming_it(start_node, parameter: s
         time.sleep(0.1)
     assert node.proc.returncode == 2, node.log()
     assert said in node.log() and "Traceback" not in node.log(), node.log()
+
+
+def test_one_joint_sample_from_the_future_is_refused_and_the_odometry_goes_on(domain_id: int) -> None:
+    """A joint sample stamped 0.3 s ahead of the clock (a wrong clock, a forged stamp) is
+    refused as "future": accepted, it made every true sample after it look out of order,
+    the joint state went stale and the walking robot fell."""
+    est = InProcessEstimator(domain_id, imu_timeout=2.0, max_stamp_age=5.0)  # max_stamp_lead as configured
+    try:
+        for k in range(21):  # 10.000 .. 10.040 s, 2 ms apart, the clock at each sample
+            t = round(10.0 + 0.002 * k, 6)
+            est.set_clock(t)
+            est.joints(t, ROBOT.q_ref)
+            if k == 5:
+                est.joints(t + 0.3, ROBOT.q_ref + 0.05)
+            est.imu(t)
+        assert sorted(est.odom) == [10.0, 10.01, 10.02, 10.03, 10.04]
+        assert est.node.rejects.counts == {"joint_states.future": 1}
+        assert est.node.state == "running"
+    finally:
+        est.close()

@@ -13,6 +13,9 @@ def test_stamps_must_increase_and_be_recent() -> None:
     assert stamp_problem(9.9, 10.0, 10.01, 0.5) == "out_of_order"
     assert stamp_problem(9.0, 8.0, 10.0, 0.5) == "stale"
     assert stamp_problem(11.0, 8.0, 10.0, 0.5) == "future"  # a wrong clock
+    assert stamp_problem(10.03, 8.0, 10.0, 0.5, max_lead=0.02) == "future"  # ahead by more than the lead
+    assert stamp_problem(10.01, 8.0, 10.0, 0.5, max_lead=0.02) is None
+    assert stamp_problem(11.0, 8.0, 10.0, 0.0, max_lead=0.02) is None  # max_age 0: no stamp checks (replay)
     assert stamp_problem(9.0, 8.0, 10.0, 0.0) is None  # age checks disabled
     assert stamp_problem(11.0, 8.0, 10.0, 0.0) is None
     assert stamp_problem(math.nan, None, 10.0, 0.5) == "bad_stamp"

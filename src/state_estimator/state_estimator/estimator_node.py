@@ -81,6 +81,7 @@ NODE_PARAMETERS: dict[str, float] = {
     "gait_phase_timeout": 0.2,
     "gait_phase_max_extrapolation": 0.05,
     "max_stamp_age": 0.5,
+    "max_stamp_lead": 0.02,
     "warn_period": 1.0,
     "orientation_variance": 1e-4,
     "angular_velocity_variance": 1e-4,
@@ -232,6 +233,7 @@ class StateEstimatorNode(ControlPathNode):
             if not values[key] > 0.0:
                 raise ValueError(f"parameter {key} must be > 0, got {values[key]}")
         for key, zero in (("publish_rate", "every IMU sample"), ("max_stamp_age", "no stamp age check"),
+                          ("max_stamp_lead", "no sample ahead of the clock"),
                           ("gait_phase_max_extrapolation", "no extrapolation")):
             if not values[key] >= 0.0:
                 raise ValueError(f"parameter {key} must be >= 0 (0: {zero}), got {values[key]}")
@@ -279,7 +281,8 @@ class StateEstimatorNode(ControlPathNode):
         # the same stamp again is a newer reading of that instant (motor_bridge publishes each
         # bus cycle, stamped with a /clock that lockstep may not have advanced): it replaces
         newest = self._pairing.joints.newest_stamp
-        problem = stamp_problem(stamp, None if stamp == newest else newest, self._now(), self._p["max_stamp_age"])
+        problem = stamp_problem(stamp, None if stamp == newest else newest, self._now(), self._p["max_stamp_age"],
+                                self._p["max_stamp_lead"])
         if problem:
             self._reject("joint_states", problem)
             return
@@ -338,7 +341,7 @@ class StateEstimatorNode(ControlPathNode):
         now, stamp = self._now(), stamp_to_sec(msg.header.stamp)
         quat, gyro, accel = imu_vectors(msg)
         problem = imu_problem(quat, gyro, accel) or stamp_problem(
-            stamp, self._last_imu_stamp, now, self._p["max_stamp_age"])
+            stamp, self._last_imu_stamp, now, self._p["max_stamp_age"], self._p["max_stamp_lead"])
         if problem:
             self._reject("imu", problem)
             return

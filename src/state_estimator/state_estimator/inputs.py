@@ -15,18 +15,19 @@ S = TypeVar("S")
 QUAT_NORM_TOLERANCE = 0.1  # |‖q‖ - 1| above this is not an orientation (a driver bug, not noise)
 
 
-def stamp_problem(stamp: float, last_stamp: float | None, now: float, max_age: float) -> str | None:
+def stamp_problem(stamp: float, last_stamp: float | None, now: float, max_age: float,
+                  max_lead: float | None = None) -> str | None:
     """'out_of_order' if stamp <= the last accepted stamp (s); 'stale' if it is more than
-    max_age s behind now, 'future' if more than max_age s ahead (a wrong clock: accepting it
-    would make every later sample look out of order); max_age <= 0 disables both; None if
-    acceptable."""
+    max_age s behind now, 'future' if more than max_lead (default max_age) s ahead: a wrong
+    clock or a forged stamp, and accepting it would make every later sample look out of
+    order until the clock caught up; max_age <= 0 disables both (replay); None if acceptable."""
     if not math.isfinite(stamp):
         return "bad_stamp"
     if last_stamp is not None and stamp <= last_stamp:
         return "out_of_order"
     if max_age > 0.0 and now - stamp > max_age:
         return "stale"
-    if max_age > 0.0 and stamp - now > max_age:
+    if max_age > 0.0 and stamp - now > (max_age if max_lead is None else max_lead):
         return "future"
     return None
 
