@@ -30,9 +30,10 @@ def test_walk_script_stands_walks_turns_left_and_stops() -> None:
 @pytest.mark.realtime
 @pytest.mark.skipif(not WALK_POLICY.is_file(), reason="no walking policy committed")
 def test_the_default_graph_walks_20_s_in_real_time(tmp_path: Path) -> None:
-    """Part of the slow suite; `python -m pytest -m realtime` runs it alone. It needs the
-    machine otherwise idle: the graph takes about 1.0 of this VM's 2 cores, and a run can
-    fail when the machine is slowed from outside (another test run, a training job).
+    """Run with `python -m pytest -m realtime` on an otherwise idle machine; the default run
+    leaves it out. It measures the machine as much as the code: the graph takes 1.1-1.3 of
+    this VM's 2 cores, and a stall of 40 ms in one node trips it (2026-12-22: 6 of 7 runs
+    passed, the seventh, inside the full suite, tripped on a 52 ms old desired_steps).
 
     No lockstep: the simulator runs on the wall clock and every node must keep up. The
     policy ticks once per control period (>= 95 Hz over the window), nothing trips to

@@ -51,10 +51,19 @@ def test_two_processes_worth_of_buses_talk_over_loopback_only() -> None:
         a.send(can.Message(arbitration_id=3, is_extended_id=False, data=b"\x01\x02\x03"))
         msg = b.recv(timeout=1.0)
         assert msg is not None and msg.arbitration_id == 3 and bytes(msg.data) == b"\x01\x02\x03"
-        # garbage sent to the bus's port is dropped and counted, not delivered
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as raw:
-            raw.sendto(b"\xff", (LOOPBACK, b.local_port))
+        # garbage from the peer is dropped and counted, not delivered
+        a._sock.send(b"\xff")
         assert b.recv(timeout=0.2) is None and b.dropped == 1
+        # another local process's frames, well formed or not, never reach the bus
+        forged = pack_frame(can.Message(arbitration_id=3, is_extended_id=False, data=b"\x09"))
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as stranger:
+            for _ in range(100):
+                stranger.sendto(forged, (LOOPBACK, b.local_port))
+            stranger.sendto(b"\xff", (LOOPBACK, b.local_port))
+        assert b.recv(timeout=0.2) is None and b.dropped == 1
+        a.send(can.Message(arbitration_id=4, is_extended_id=False, data=b"\x04"))  # the peer still gets through
+        msg = b.recv(timeout=1.0)
+        assert msg is not None and msg.arbitration_id == 4
     finally:
         a.shutdown()
         b.shutdown()

@@ -6,7 +6,12 @@ network interface unless confined to a namespace. `UdpLoopbackBus` is a python-c
 `BusABC` that sends each CAN frame as one UDP datagram from 127.0.0.1:LOCAL to
 127.0.0.1:REMOTE. The address is fixed to loopback in code (not configurable), so no
 frame can leave the machine. One bus connects exactly two endpoints (bridge and
-emulator), which is all a point-to-point test bench needs.
+emulator), which is all a point-to-point test bench needs. The socket is connected to its
+peer, so the kernel delivers only the peer's datagrams: another local process cannot
+inject a reply into the bridge or a command into the emulator, and a flood from it costs
+neither side a wake-up (it is dropped before the socket, uncounted). A real CAN bus gives
+no such guarantee: any node on it may send any id, and frames carry no sender; there the
+bridge can only judge ids, lengths and timing.
 
 Datagram layout (little endian): uint32 arbitration id, uint8 flags (bit 0 extended id,
 bit 1 remote frame, bit 2 error frame), uint8 DLC, then DLC data bytes (0..8).
@@ -83,6 +88,7 @@ class UdpLoopbackBus(can.BusABC):
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self._sock.bind((LOOPBACK, local))
+            self._sock.connect(self._dest)  # only the peer's datagrams are received
         except OSError as err:
             self._sock.close()
             raise can.CanInitializationError(f"{self.channel_info}: cannot bind: {err}") from err
@@ -96,7 +102,9 @@ class UdpLoopbackBus(can.BusABC):
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         """Send one frame; CanOperationError when the socket buffer is full (a full tx queue)."""
         try:
-            self._sock.sendto(pack_frame(msg), self._dest)
+            self._sock.send(pack_frame(msg))
+        except ConnectionRefusedError:
+            return  # the peer is not up (yet): the frame is lost, as on a bus nobody acknowledges
         except BlockingIOError as err:
             raise can.CanOperationError(f"{self.channel_info}: transmit buffer full") from err
         except OSError as err:
