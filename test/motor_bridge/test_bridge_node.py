@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -60,60 +63,96 @@ def test_joint_states_flow_and_target_timeout_damps(start_node, probe, tmp_path:
     assert bridge.alive() and emulator.alive(), bridge.log() + emulator.log()
 
 
+class InTestMotors:
+    """The 10 emulated motors served in this process on the mirrored buses of a motor
+    config: every frame the bridge sends is recorded (monotonic s, motor index, data), and
+    drop(i, k) may swallow the reply to motor i's k-th frame."""
+
+    def __init__(self, config: Path, drop: Callable[[int, int], bool] | None = None) -> None:
+        from motor_bridge.emulator import MotorEmulator
+        from motor_bridge.motor_map import load_motor_map
+        from motor_bridge.runner import EmulatorLoop
+        from motor_bridge.transport import open_bus
+
+        self.mmap = load_motor_map(config)
+        self.seen: list[tuple[float, int, bytes]] = []
+        self._served = {n: open_bus(b, mirrored=True) for n, b in self.mmap.buses.items()}
+        emulator = MotorEmulator.with_rotors(self.mmap, load_robot_config().q_ref)
+        index, serve, frames = self.mmap.motor_index(), emulator.on_frame, [0] * len(self.mmap.motors)
+
+        def recording(bus: str, can_id: int, data: bytes, now: float) -> bytes | None:
+            i = index.get((bus, can_id), -1)
+            self.seen.append((time.monotonic(), i, data))
+            reply = serve(bus, can_id, data, now)
+            frames[i] += 1
+            return None if drop is not None and drop(i, frames[i]) else reply
+
+        emulator.on_frame = recording  # type: ignore[method-assign]
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=EmulatorLoop(emulator, self._served).run, args=(self._stop,),
+                                        daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        for bus in self._served.values():
+            bus.shutdown()
+
+
+def _enable(probe, messages: list[str], motors: InTestMotors) -> None:  # type: ignore[no-untyped-def]
+    probe.node.create_subscription(DiagnosticArray, "diagnostics",
+                                   lambda m: messages.extend(s.message for s in m.status), 50)
+    probe.spin_until(lambda: len(motors.seen) > 100, 15.0, "the bridge's frames")
+    assert probe.call(probe.node.create_client(Trigger, "bridge/enable"), Trigger.Request()).success
+    probe.spin_until(lambda: any(m.startswith("active") for m in messages), 10.0, "the active state")
+
+
 def test_sigint_damps_every_motor_for_the_shutdown_time_then_stops(start_node, probe, tmp_path: Path) -> None:
     """The emulated motors are served in this process, so every frame the bridge sends is
     seen: after SIGINT an active bridge sends only damping commands (Kp = 0, Kd =
     damping_kd) for shutdown_damping_time, then nothing; it exits 0 without a traceback."""
-    import signal
-    import threading
-
     from motor_bridge import codec
-    from motor_bridge.emulator import MotorEmulator
-    from motor_bridge.motor_map import load_motor_map
-    from motor_bridge.runner import EmulatorLoop
-    from motor_bridge.transport import open_bus
 
     hold = 0.6  # s, shutdown_damping_time for this test
     config = private_motor_config(tmp_path, shutdown_damping_time=hold)
-    mmap = load_motor_map(config)
-    robot = load_robot_config()
-    served = {n: open_bus(b, mirrored=True) for n, b in mmap.buses.items()}
-    emulator = MotorEmulator.with_rotors(mmap, robot.q_ref)
-    seen: list[tuple[float, int, bytes]] = []  # (monotonic s, motor index, data) of every frame
-    index = mmap.motor_index()
-    serve_frame = emulator.on_frame
-
-    def recording(bus: str, can_id: int, data: bytes, now: float) -> bytes | None:
-        seen.append((time.monotonic(), index.get((bus, can_id), -1), data))
-        return serve_frame(bus, can_id, data, now)
-
-    emulator.on_frame = recording  # type: ignore[method-assign]
-    stop = threading.Event()
-    server = threading.Thread(target=EmulatorLoop(emulator, served).run, args=(stop,), daemon=True)
-    server.start()
+    motors = InTestMotors(config)
     try:
         bridge = start_node("motor_bridge", "motor_bridge",
                             ros_args=["--params-file", str(config), "-p", f"config_file:={config}"])
-        messages: list[str] = []
-        probe.node.create_subscription(DiagnosticArray, "diagnostics",
-                                       lambda m: messages.extend(s.message for s in m.status), 50)
-        enable = probe.node.create_client(Trigger, "bridge/enable")
-        probe.spin_until(lambda: len(seen) > 100, 15.0, "the bridge's frames")
-        assert probe.call(enable, Trigger.Request()).success
-        probe.spin_until(lambda: any(m.startswith("active") for m in messages), 10.0, "the active state")
+        _enable(probe, [], motors)
         sigint = time.monotonic()
         bridge.proc.send_signal(signal.SIGINT)
         assert bridge.proc.wait(timeout=10.0) == 0, bridge.log()
         time.sleep(0.1)  # frames still in flight
     finally:
-        stop.set()
-        server.join(timeout=2.0)
-        for bus in served.values():
-            bus.shutdown()
-    after = [(t - sigint, i, d) for t, i, d in seen if t > sigint + 0.01]  # past the cycle in flight
+        motors.close()
+    after = [(t - sigint, i, d) for t, i, d in motors.seen if t > sigint + 0.01]  # past the cycle in flight
     assert after, "no frame after SIGINT"
-    commands = [codec.decode_command(d, mmap.motors[i].ranges) for _, i, d in after if codec.special_kind(d) is None]
+    commands = [codec.decode_command(d, motors.mmap.motors[i].ranges) for _, i, d in after
+                if codec.special_kind(d) is None]
     assert commands and all(c.kp == 0.0 and c.kd == pytest.approx(1.0, abs=2e-3) for c in commands)
     assert after[-1][0] == pytest.approx(hold, abs=0.25), f"last frame {after[-1][0]:.3f} s after SIGINT"
     log = bridge.log()
     assert "damping every motor for 0.6 s" in log and "Traceback" not in log, log
+
+
+def test_a_motor_losing_replies_is_named_in_the_timing_report(start_node, probe, tmp_path: Path) -> None:
+    """Every second reply of motor 3 lost (not enough silence for the motor_timeout fault):
+    the 1 Hz timing report warns and names that joint with its loss; the others are not named."""
+    config = private_motor_config(tmp_path)
+    motors = InTestMotors(config, drop=lambda i, k: i == 3 and k % 2 == 0)
+    joint = motors.mmap.motors[3].joint
+    messages: list[str] = []
+    try:
+        start_node("motor_bridge", "motor_bridge",
+                   ros_args=["--params-file", str(config), "-p", f"config_file:={config}"])
+        _enable(probe, messages, motors)
+
+        def named_alone() -> bool:  # a second in which a scheduling hiccup also cost the others is not it
+            lost = [m.split("replies lost: ")[1] for m in messages if "replies lost" in m]
+            return any(x.startswith(f"{joint} ") and "," not in x and 40 <= int(x.split()[1]) <= 60 for x in lost)
+
+        probe.spin_until(named_alone, 15.0, f"a report naming {joint} alone at about 50 %; {messages[-3:]}")
+    finally:
+        motors.close()

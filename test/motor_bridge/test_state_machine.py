@@ -205,6 +205,7 @@ def test_loop_on_the_virtual_bus_gets_every_reply(virtual_map) -> None:
         assert core.joint_state() is not None and len(loop.stats.latencies) == 50
         first = loop.stats.window()  # the 5 cycles' replies were timed, not counted as cycles
         assert (first.cycles, first.complete, len(first.latencies)) == (0, 0, 50)
+        assert first.sent == (5,) * 10 and first.missed == (0,) * 10 and first.loss() == [0.0] * 10
         assert math.isnan(first.complete_share)
         loop.send_cycle()
         emu.serve_once()
@@ -214,6 +215,11 @@ def test_loop_on_the_virtual_bus_gets_every_reply(virtual_map) -> None:
         assert (second.cycles, second.complete, len(second.latencies)) == (4, 3, 10)
         assert second.complete_share == 0.75
         assert second.latencies == list(loop.stats.latencies)[-10:]
+        loop.send_cycle()  # nobody answers this one: every motor misses its reply
+        assert not loop.receive_until(loop.clock())
+        emu.serve_once()  # (answered too late: drained by the next cycle, not counted as in time)
+        third = loop.stats.window()
+        assert third.sent == (1,) * 10 and third.missed == (1,) * 10 and third.loss() == [1.0] * 10
     finally:
         for bus in [*host.values(), *served.values()]:
             bus.shutdown()

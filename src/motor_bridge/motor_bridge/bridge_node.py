@@ -33,6 +33,9 @@ THROTTLE = 1.0  # s, at most one report per kind of bad input in this time
 # share of bus cycles with every reply in time below which the timing report warns (a cycle
 # without its replies leaves the joint state that cycle old: the estimator's input ages)
 COMPLETE_SHARE_OK = 0.99
+# share of one motor's frames in the last second without a reply in their cycle above which
+# the timing report names it (a motor silent for motor_timeout faults the bridge)
+REPLY_LOSS_WARN = 0.05
 
 
 def declare_config_file(node: Node) -> Path:
@@ -158,8 +161,12 @@ class MotorBridgeNode(Node):
         driven = state in ("enabling", "active", "damping")
         late = driven and not share >= COMPLETE_SHARE_OK
         ms = 1e3 * np.array(window.latencies) if window.latencies else np.full(1, np.nan)
-        self._diag.report("warn" if late else "ok",
-                          f"{state}: {100 * share:.1f} % of {window.cycles} cycles complete in the last second",
+        lossy = {m.joint: loss for m, loss in zip(self.mmap.motors, window.loss(), strict=False)
+                 if loss > REPLY_LOSS_WARN}
+        text = f"{state}: {100 * share:.1f} % of {window.cycles} cycles complete in the last second"
+        if driven and lossy:
+            text += "; replies lost: " + ", ".join(f"{j} {100 * v:.0f} %" for j, v in lossy.items())
+        self._diag.report("warn" if late or (driven and lossy) else "ok", text,
                           cycles_complete_share=f"{share:.4f}", cycles=window.cycles, cycles_total=stats.cycles,
                           cycles_complete_total=stats.complete, overruns=stats.overruns,
                           reply_latency_median_ms=f"{np.median(ms):.3f}",

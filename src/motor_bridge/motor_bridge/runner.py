@@ -22,11 +22,18 @@ from motor_bridge.transport import wait_readable
 
 @dataclass(frozen=True)
 class CycleWindow:
-    """The cycles since the previous window: how many, how many complete, reply latencies (s)."""
+    """The cycles since the previous window: how many, how many complete, reply latencies
+    (s), and per motor the frames sent and the replies that missed their cycle."""
 
     cycles: int
     complete: int
     latencies: list[float]
+    sent: tuple[int, ...] = ()
+    missed: tuple[int, ...] = ()
+
+    def loss(self) -> list[float]:
+        """Per motor, the share of its frames without a reply in their cycle (NaN: none sent)."""
+        return [m / s if s else math.nan for s, m in zip(self.sent, self.missed, strict=True)]
 
     @property
     def complete_share(self) -> float:
@@ -43,19 +50,32 @@ class CycleStats:
     latencies: deque[float] = field(default_factory=lambda: deque(maxlen=200_000))  # s, send -> reply
     latency_count: int = 0  # replies timed since the start (the deque keeps the newest)
     overruns: int = 0  # cycles started late by more than one period
+    sent: list[int] = field(default_factory=list)  # per motor: frames sent since the last window
+    missed: list[int] = field(default_factory=list)  # per motor: of those, unanswered within their cycle
     _marks: tuple[int, int, int] = (0, 0, 0)  # cycles, complete, latency_count at the last window
 
     def add_latency(self, seconds: float) -> None:
         self.latencies.append(seconds)
         self.latency_count += 1
 
+    def count_replies(self, sent: set[int], unanswered: set[int], motors: int) -> None:
+        """One cycle's frames: the motors sent to and those that did not answer in time."""
+        if len(self.sent) != motors:
+            self.sent, self.missed = [0] * motors, [0] * motors
+        for i in sent:
+            self.sent[i] += 1
+        for i in unanswered:
+            self.missed[i] += 1
+
     def window(self) -> CycleWindow:
         """The cycles and replies since the previous call (since the start at the first)."""
         cycles, complete, count = self._marks
         fresh = min(self.latency_count - count, len(self.latencies))
         out = CycleWindow(self.cycles - cycles, self.complete - complete,
-                          list(self.latencies)[len(self.latencies) - fresh:] if fresh else [])
+                          list(self.latencies)[len(self.latencies) - fresh:] if fresh else [],
+                          tuple(self.sent), tuple(self.missed))
         self._marks = (self.cycles, self.complete, self.latency_count)
+        self.sent, self.missed = [0] * len(self.sent), [0] * len(self.missed)
         return out
 
 
@@ -100,6 +120,7 @@ class BridgeLoop:
                 self._drain(name, bus, pending)
             now = self.clock()
             if not pending or now >= deadline:
+                self.stats.count_replies(set(self._sent_at), pending, len(self.core.mmap.motors))
                 return not pending
             wait_readable([b for _, b in buses], min(deadline - now, 0.002))
 
