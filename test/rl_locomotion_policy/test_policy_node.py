@@ -1,4 +1,4 @@
-"""The policy node refuses to start on a configuration error (separate processes)."""
+"""The policy node: configuration errors stop its start, clamped commands and stale inputs are reported."""
 
 from __future__ import annotations
 
@@ -7,9 +7,8 @@ from pathlib import Path
 
 import pytest
 
-pytestmark = [pytest.mark.ros]
 
-
+@pytest.mark.ros
 @pytest.mark.parametrize(("parameter", "value", "said"), [
     ("policy_path", "/nonexistent/policy.pt", "no policy loaded"),
     ("max_speed", "-1.0", "max_speed must be positive"),
@@ -25,6 +24,7 @@ def test_a_configuration_error_exits_non_zero_and_says_why(start_node, tmp_path:
     assert said in node.log() and "does not start" in node.log(), node.log()
 
 
+@pytest.mark.ros
 def test_a_clamped_command_is_logged_with_its_original_value(start_node, probe) -> None:  # type: ignore[no-untyped-def]
     from geometry_msgs.msg import Twist
 
@@ -43,3 +43,17 @@ def test_a_clamped_command_is_logged_with_its_original_value(start_node, probe) 
     probe.spin_until(logged, 30.0, "the clamp in the policy's log")
     assert "(1e+09, 0) m/s" in node.log(), node.log()
     assert node.alive()
+
+
+def test_a_stale_input_trip_names_its_publisher_or_says_it_is_gone() -> None:
+    from rl_locomotion_policy.policy_node import with_stale_source
+
+    topics = {"gait_phase": "/gait_phase", "joint_states": "/estimator/joint_states"}
+    graph = {"/gait_phase": [], "/estimator/joint_states": ["state_estimator"]}
+    reason = "stale input gait_phase: 52 ms old (limit 50 ms; ages ms: ...)"
+    assert with_stale_source(reason, topics, graph.__getitem__) == (
+        f"{reason} [/gait_phase: no publisher left: its node is gone]")
+    reason = "stale input joint_states: 60 ms old"
+    assert with_stale_source(reason, topics, graph.__getitem__).endswith(
+        "[/estimator/joint_states: published by state_estimator]")
+    assert with_stale_source("fall: tilt", topics, graph.__getitem__) == "fall: tilt"

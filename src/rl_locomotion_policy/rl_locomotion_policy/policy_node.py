@@ -22,8 +22,10 @@ and named in the log once a second.
 from __future__ import annotations
 
 import math
+import re
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -61,6 +63,19 @@ def default_policy_path() -> Path:
         return Path(get_package_share_directory("rl_locomotion_policy")) / "policies" / "walk" / "policy.pt"
     except (ImportError, LookupError, ValueError):
         return DEFAULT_POLICY
+
+
+def with_stale_source(reason: str, topics: dict[str, str], publishers: Callable[[str], list[str]]) -> str:
+    """A stale-input trip reason with the node(s) that publish that input now (the ROS graph,
+    remaps included: topics maps the input to its resolved topic), or the news that none is
+    left: so a dead estimator or planner is named in the policy's report."""
+    match = re.match(r"stale input (\S+):", reason)
+    if not match or match.group(1) not in topics:
+        return reason
+    topic = topics[match.group(1)]
+    nodes = sorted(set(publishers(topic)))
+    source = f"published by {', '.join(nodes)}" if nodes else "no publisher left: its node is gone"
+    return f"{reason} [{topic}: {source}]"
 
 
 class PolicyNode(ControlPathNode):
@@ -250,7 +265,7 @@ class PolicyNode(ControlPathNode):
         decision = self.runtime.step(self.inputs, now)
         if decision.transition:
             old, new, reason = decision.transition
-            self._report_transition(old, new, reason)
+            self._report_transition(old, new, self._with_source(reason))
         if decision.waiting_for:
             self.get_logger().info(f"{self.runtime.mode.value}: waiting for {', '.join(decision.waiting_for)}",
                                    throttle_duration_sec=1.0)
@@ -260,6 +275,11 @@ class PolicyNode(ControlPathNode):
             # sees the whole loop's latency, and lockstep paces physics by it
             msg.header.stamp = Time(nanoseconds=round(self.inputs.received["gait_phase"] * 1e9)).to_msg()
             self.pub_targets.publish(msg)
+
+    def _with_source(self, reason: str) -> str:
+        topics = {name: reader.subscription.topic_name for name, reader in self._readers.items()}
+        return with_stale_source(reason, topics,
+                                 lambda topic: [i.node_name for i in self.get_publishers_info_by_topic(topic)])
 
     def _publish_gated_command(self, now: float) -> None:
         """The planner's command: zero unless walking; on change and every GATED_CMD_PERIOD."""
