@@ -36,6 +36,12 @@
     # order). On one machine a sample is never ahead; in lockstep /clock may lag the sensors
     # by a period (graph_demo.yaml raises it). 0: no sample may be ahead.
     max_stamp_lead: 0.02
+    # A sample that moved farther from the last good one than these rates allow (plus 0.05 rad)
+    # is one outlier: refused and counted; one that agrees with the refused sample before it
+    # is taken as a real jump. rad/s: the base's rotation, any joint (robot.yaml's fastest
+    # joint limit is 48 rad/s).
+    max_orientation_rate: 30.0
+    max_joint_rate: 75.0
     # Minimum period of the throttled warning for rejected input (s).
     warn_period: 1.0
     # Covariances for odom when the IMU message carries none (covariance[0] = -1 or 0):

@@ -183,9 +183,12 @@ class InProcessEstimator:
         while not self.node._joint_reader.wait(0.0) and time.monotonic() < end:  # in the node's queue
             time.sleep(0.001)
 
-    def imu(self, t: float) -> None:
-        """One IMU sample through the control thread's handler (takes the queued joints first)."""
-        self.node._on_imu_sample(Feeder._imu(sim_stamp(t)))
+    def imu(self, t: float, roll: float = 0.0) -> None:
+        """One IMU sample (orientation: a roll, rad) through the control thread's handler
+        (takes the queued joints first)."""
+        msg = Feeder._imu(sim_stamp(t))
+        msg.orientation.w, msg.orientation.x = math.cos(0.5 * roll), math.sin(0.5 * roll)
+        self.node._on_imu_sample(msg)
 
     def close(self) -> None:
         for timer in self._later:
@@ -281,5 +284,32 @@ def test_one_joint_sample_from_the_future_is_refused_and_the_odometry_goes_on(do
         assert sorted(est.odom) == [10.0, 10.01, 10.02, 10.03, 10.04]
         assert est.node.rejects.counts == {"joint_states.future": 1}
         assert est.node.state == "running"
+    finally:
+        est.close()
+
+
+def test_one_imu_sample_tilted_60_degrees_is_refused_and_a_persisting_jump_is_taken(domain_id: int) -> None:
+    """An orientation 60 degrees off for one 2 ms sample (a glitch, a forged message) is
+    refused as an implausible jump; the odometry stays level. A tilt that persists (two
+    samples agreeing) is real and reaches odom."""
+    est = InProcessEstimator(domain_id, imu_timeout=2.0, max_stamp_age=5.0)
+    tilt = math.radians(60.0)
+    try:
+        for k in range(11):  # 10.000 .. 10.020 s: one tilted sample at 10.010 (a published one)
+            t = round(10.0 + 0.002 * k, 6)
+            est.set_clock(t)
+            est.joints(t, ROBOT.q_ref)
+            est.imu(t, roll=tilt if k == 5 else 0.0)
+        assert est.node.rejects.counts == {"imu.implausible_jump": 1}
+        assert sorted(est.odom) == [10.0, 10.012, 10.02]  # 10.01 was refused: the next sample is published
+        for k in range(11, 16):  # from 10.022 on the tilt persists
+            t = round(10.0 + 0.002 * k, 6)
+            est.set_clock(t)
+            est.joints(t, ROBOT.q_ref)
+            est.imu(t, roll=tilt)
+        assert est.node.rejects.counts == {"imu.implausible_jump": 2}  # only its first sample
+        assert est.node._last is not None
+        w, x = est.node._last.orientation[:2]
+        assert 2.0 * math.atan2(x, w) == pytest.approx(tilt, abs=1e-9)
     finally:
         est.close()

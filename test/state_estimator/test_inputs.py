@@ -4,7 +4,17 @@ from __future__ import annotations
 
 import math
 
-from state_estimator.inputs import ImuJointPairing, RejectCounter, StampedHistory, imu_problem, stamp_problem
+import pytest
+
+from state_estimator.inputs import (
+    ImuJointPairing,
+    JumpGate,
+    RejectCounter,
+    StampedHistory,
+    imu_problem,
+    quaternion_angle,
+    stamp_problem,
+)
 
 
 def test_stamps_must_increase_and_be_recent() -> None:
@@ -112,3 +122,21 @@ def test_history_before_excludes_the_same_stamp() -> None:
     assert history.before(2.0) == (1.0, "a")  # a message stamped at the sample's instant is not before it
     assert history.before(2.5) == (2.0, "b")
     assert history.before(1.0) is None
+
+
+def test_quaternion_angle_is_the_rotation_between_two_orientations() -> None:
+    half = 0.25  # a 0.5 rad rotation about x: (cos 0.25, sin 0.25, 0, 0)
+    assert quaternion_angle((1, 0, 0, 0), (math.cos(half), math.sin(half), 0, 0)) == pytest.approx(0.5)
+    assert quaternion_angle((1, 0, 0, 0), (-1, 0, 0, 0)) == pytest.approx(0.0)  # q and -q: the same rotation
+
+
+def test_jump_gate_refuses_one_outlier_and_takes_a_jump_that_persists() -> None:
+    gate: JumpGate[float] = JumpGate(lambda a, b: abs(a - b), max_rate=10.0, tolerance=0.05, max_gap=0.05)
+    assert gate.check(0.000, 0.0)  # the first sample
+    assert gate.check(0.002, 0.07)  # 0.07 <= 10 * 0.002 + 0.05
+    assert not gate.check(0.004, 1.0)  # an outlier
+    assert gate.check(0.006, 0.08)  # the stream goes on from the last good sample
+    assert not gate.check(0.008, 2.0)
+    assert gate.check(0.010, 2.01)  # agrees with the refused one before it: a real jump
+    assert gate.check(0.012, 2.02)
+    assert gate.check(0.2, 9.0)  # after a gap longer than max_gap: anything

@@ -63,10 +63,12 @@ from humanoid_common.ros_io import (
 from state_estimator.estimator import BaseStateEstimator, Estimate, EstimatorConfig
 from state_estimator.inputs import (
     ImuJointPairing,
+    JumpGate,
     PairedImu,
     RejectCounter,
     StampedHistory,
     imu_problem,
+    quaternion_angle,
     stamp_problem,
 )
 from state_estimator.kalman import KalmanConfig, kalman_config_from_dict
@@ -89,7 +91,12 @@ NODE_PARAMETERS: dict[str, float] = {
     "contact_height_threshold": 0.05,
     "ground_height": 0.0,
     "contact_blend_width": 0.003,
+    "max_orientation_rate": 30.0,
+    "max_joint_rate": 75.0,
 }
+# Beyond the rate: what one sample may move in any case (sensor noise, quantisation).
+ORIENTATION_JUMP_TOLERANCE = 0.05  # rad
+JOINT_JUMP_TOLERANCE = 0.05  # rad
 # Odometry is published once per control period (the planner's and the policy's 100 Hz),
 # on the first IMU sample at or after each multiple of 1 / publish_rate; stamps may come up
 # to this early (a driver stamping at publish time jitters by less; samples are 2 ms apart).
@@ -187,6 +194,13 @@ class StateEstimatorNode(ControlPathNode):
             JOINT_HISTORY, self._p["joint_wait"])  # imu/data message with (q, qd)
         self._gaits: StampedHistory[dict[str, float]] = StampedHistory(GAIT_HISTORY)  # gait_phase fields
         self._gait_source = "none (both feet trusted)"
+        # a sample that moved farther than a body can since the last good one is one outlier
+        # (refused, counted); one that agrees with the refused sample before it is a real jump
+        self._orientation_gate: JumpGate[tuple[float, ...]] = JumpGate(
+            quaternion_angle, self._p["max_orientation_rate"], ORIENTATION_JUMP_TOLERANCE, self._p["imu_timeout"])
+        self._joint_gate: JumpGate[np.ndarray] = JumpGate(
+            lambda a, b: float(np.abs(a - b).max()), self._p["max_joint_rate"], JOINT_JUMP_TOLERANCE,
+            self._p["joint_timeout"])
         self._last: Estimate | None = None
         self._last_repair_report = -math.inf  # s, node clock
         self._odom_pub = make_publisher(self, "odom")
@@ -229,7 +243,8 @@ class StateEstimatorNode(ControlPathNode):
             if not math.isfinite(value):
                 raise ValueError(f"parameter {key} must be finite, got {value}")
         for key in ("imu_timeout", "joint_timeout", "joint_wait", "gait_phase_timeout", "trust_window", "warn_period",
-                    "orientation_variance", "angular_velocity_variance", "contact_blend_width"):
+                    "orientation_variance", "angular_velocity_variance", "contact_blend_width",
+                    "max_orientation_rate", "max_joint_rate"):
             if not values[key] > 0.0:
                 raise ValueError(f"parameter {key} must be > 0, got {values[key]}")
         for key, zero in (("publish_rate", "every IMU sample"), ("max_stamp_age", "no stamp age check"),
@@ -292,6 +307,10 @@ class StateEstimatorNode(ControlPathNode):
         except ValueError as err:
             self._reject("joint_states", "bad_joints", str(err))
             return
+        if not self._joint_gate.check(stamp, q):
+            self._reject("joint_states", "implausible_jump",
+                         f"faster than max_joint_rate {self._p['max_joint_rate']:g} rad/s")
+            return
         for sample in self._pairing.add_joints(stamp, (q, qd)):
             self._filter(sample, self._now())
 
@@ -344,6 +363,10 @@ class StateEstimatorNode(ControlPathNode):
             stamp, self._last_imu_stamp, now, self._p["max_stamp_age"], self._p["max_stamp_lead"])
         if problem:
             self._reject("imu", problem)
+            return
+        if not self._orientation_gate.check(stamp, quat):
+            self._reject("imu", "implausible_jump",
+                         f"orientation faster than max_orientation_rate {self._p['max_orientation_rate']:g} rad/s")
             return
         self._last_imu_stamp, self._last_imu_rx = stamp, now
         if not self._publish_due(stamp):  # between two publishes: the IMU alone, no joint sample needed
@@ -439,6 +462,8 @@ class StateEstimatorNode(ControlPathNode):
             # sample would otherwise be rejected as out of order for ever
             self._last_imu_stamp = self._last_filtered_stamp = None
             self._pairing.clear()
+            self._orientation_gate.clear()
+            self._joint_gate.clear()
             self._next_publish = None
             self._set_state("imu_timeout", "error", f"no valid imu/data for {silent * 1e3:.0f} ms: not publishing")
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
@@ -172,3 +172,40 @@ class ImuJointPairing(Generic[S, T]):
         """Forget the joint history and the held sample (after a clock restart)."""
         self.joints.clear()
         self._pending = None
+
+
+def quaternion_angle(a: Sequence[float], b: Sequence[float]) -> float:
+    """Rotation angle (rad) between two unit quaternions (w, x, y, z): 2 acos |a . b|."""
+    dot = abs(sum(x * y for x, y in zip(a, b, strict=True)))
+    return 2.0 * math.acos(min(1.0, dot))
+
+
+class JumpGate(Generic[T]):
+    """Refuses a sample that moved farther from the last accepted one than a body can in the
+    time between them: distance(new, last) > max_rate * dt + tolerance. One outlier is refused
+    and the stream goes on from the last good sample; a jump that persists is real (a sensor
+    re-zeroed, the robot lifted): a sample consistent with the refused one before it is
+    accepted. After more than max_gap s without an accepted sample anything is accepted."""
+
+    def __init__(self, distance: Callable[[T, T], float], max_rate: float, tolerance: float, max_gap: float) -> None:
+        self.distance, self.max_rate, self.tolerance, self.max_gap = distance, max_rate, tolerance, max_gap
+        self._accepted: tuple[float, T] | None = None
+        self._refused: tuple[float, T] | None = None
+
+    def _close(self, stamp: float, value: T, reference: tuple[float, T] | None) -> bool:
+        if reference is None:
+            return False
+        dt = stamp - reference[0]
+        return 0.0 <= dt <= self.max_gap and self.distance(value, reference[1]) <= self.max_rate * dt + self.tolerance
+
+    def check(self, stamp: float, value: T) -> bool:
+        """True (accepted) or False (refused: an implausible jump)."""
+        first = self._accepted is None or not 0.0 <= stamp - self._accepted[0] <= self.max_gap
+        if first or self._close(stamp, value, self._accepted) or self._close(stamp, value, self._refused):
+            self._accepted, self._refused = (stamp, value), None
+            return True
+        self._refused = (stamp, value)
+        return False
+
+    def clear(self) -> None:
+        self._accepted = self._refused = None
