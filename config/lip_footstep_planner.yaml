@@ -3,8 +3,7 @@
 /**:
   ros__parameters:
     # gait and step pattern (paper Table I)
-    step_duration: 0.35          # T_s, s
-    step_width: 0.3              # w_hat, m
+    # T_s (step_duration) and w_hat (step_width) are the robot's: config/robot.yaml
     replan_mode: every_tick      # every_tick (Sec. V-A-4, V-B: rough terrain, hardware) | step_start (training)
     offset_timing: step_start    # b_x, b_y of eq. 9 at dT = T_s (step_start) or at the current dT (remaining)
     # CoM height z_0 for omega_0 = sqrt(g / z_0)

@@ -57,3 +57,24 @@ def test_a_stale_input_trip_names_its_publisher_or_says_it_is_gone() -> None:
     assert with_stale_source(reason, topics, graph.__getitem__).endswith(
         "[/estimator/joint_states: published by state_estimator]")
     assert with_stale_source("fall: tilt", topics, graph.__getitem__) == "fall: tilt"
+
+
+def test_a_gait_phase_of_another_step_duration_is_refused() -> None:
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    from humanoid_common import contract
+    from humanoid_common.robot import load_robot_config
+    from rl_locomotion_policy.messages import gait_phase_sample
+
+    t_s = load_robot_config().step_duration
+    values = {"stamp": 10.0, "phase": 0.25, "contact_schedule": 1.0, "swing_foot": 0.0, "step_index": 1.0,
+              "remaining_time": 0.1, "step_duration": t_s, "right_stance": 1.0, "left_stance": 0.0}
+
+    def message(step_duration: float) -> Float64MultiArray:
+        msg = Float64MultiArray(data=contract.encode_gait_phase({**values, "step_duration": step_duration}))
+        msg.layout.dim = [MultiArrayDimension(label=contract.GAIT_PHASE_LABEL, size=9, stride=9)]
+        return msg
+
+    assert gait_phase_sample(message(t_s), t_s) == (10.0, 0.25)
+    with pytest.raises(ValueError, match=r"step duration 0\.4 s, the robot's T_s is"):
+        gait_phase_sample(message(0.4), t_s)

@@ -35,6 +35,7 @@ from std_msgs.msg import Float32MultiArray, Float64MultiArray, MultiArrayDimensi
 
 from humanoid_common import contract
 from humanoid_common.control_path import ControlPathNode, SampleReader, TriggerLoop, locked
+from humanoid_common.robot import load_robot_config
 from humanoid_common.ros_io import Diagnostics, make_publisher, make_subscription, run_node, stamp_to_sec
 from lip_footstep_planner import ros_convert, speed_feedback
 from lip_footstep_planner.command import CommandFilter, CommandLimits
@@ -49,7 +50,7 @@ MARKER_RATE = 10.0  # Hz: planner/markers are for a person watching, not for the
 
 # name: default (the YAML in config/ repeats these; the declared type follows the default)
 PARAMETERS: dict[str, Any] = {
-    "step_duration": 0.35, "step_width": 0.3, "replan_mode": "every_tick", "offset_timing": "step_start",
+    "replan_mode": "every_tick", "offset_timing": "step_start",
     "measured_height": True, "nominal_com_height": 0.58, "min_com_height": 0.3, "max_com_height": 1.0,
     "min_speed": 0.2, "max_speed": 2.0, "reject_speed": 10.0, "min_separation": 0.2, "max_step_length": 1.0,
     "cmd_timeout": 0.5, "cmd_deceleration": 4.0, "odom_timeout": 0.2, "trigger": "timer", "rate": 100.0,
@@ -68,8 +69,9 @@ class PlannerNode(ControlPathNode):
         p = {name: self.declare_parameter(name, default).value for name, default in PARAMETERS.items()}
         self._validate(p)
         self.frame_id: str = p["frame_id"]
+        robot = load_robot_config()  # T_s and w_hat: one definition, the robot's, that the policy was trained for
         self.planner_config = PlannerConfig(
-            step_duration=p["step_duration"], step_width=p["step_width"], nominal_com_height=p["nominal_com_height"],
+            step_duration=robot.step_duration, step_width=robot.step_width, nominal_com_height=p["nominal_com_height"],
             measured_height=p["measured_height"], min_com_height=p["min_com_height"],
             max_com_height=p["max_com_height"], min_speed=p["min_speed"], max_speed=p["max_speed"],
             min_separation=p["min_separation"], max_step_length=p["max_step_length"],
@@ -119,7 +121,7 @@ class PlannerNode(ControlPathNode):
             raise ValueError(f"replan_mode {p['replan_mode']!r} not in {REPLAN_MODES}")
         if p["trigger"] not in TRIGGERS:
             raise ValueError(f"trigger {p['trigger']!r} not in {TRIGGERS}")
-        for name in ("step_width", "nominal_com_height", "rate", "odom_timeout", "max_step_length",
+        for name in ("nominal_com_height", "rate", "odom_timeout", "max_step_length",
                      "max_height_map_cells"):
             if not (np.isfinite(p[name]) and p[name] > 0.0):
                 raise ValueError(f"parameter {name} must be positive, got {p[name]}")

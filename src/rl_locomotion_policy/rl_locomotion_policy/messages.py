@@ -46,10 +46,19 @@ def pose_pair(msg: PoseArray, name: str) -> tuple[np.ndarray, np.ndarray]:
     return _finite(name, pos), yaw_of(_finite(name, quat))
 
 
-def gait_phase_sample(msg: Float64MultiArray) -> tuple[float, float]:
-    """(stamp s, phase in [0, 1]) of a gait_phase message."""
+# a planner's T_s may differ from robot.yaml's by round-off of a YAML float, no more
+STEP_DURATION_TOLERANCE = 1e-9  # s
+
+
+def gait_phase_sample(msg: Float64MultiArray, step_duration: float) -> tuple[float, float]:
+    """(stamp s, phase in [0, 1]) of a gait_phase message; ValueError when its step duration
+    is not the robot's T_s (step_duration, s): the policy was trained for that gait clock,
+    and a phase of another would be read at the wrong rate."""
     label = msg.layout.dim[0].label if msg.layout.dim else contract.GAIT_PHASE_LABEL
     fields = contract.decode_gait_phase(list(msg.data), label)
+    if not abs(fields["step_duration"] - step_duration) <= STEP_DURATION_TOLERANCE:
+        raise ValueError(f"gait phase with step duration {fields['step_duration']} s, "
+                         f"the robot's T_s is {step_duration} s (config/robot.yaml)")
     phase, stamp = fields["phase"], fields["stamp"]
     if not (np.isfinite(phase) and 0.0 <= phase <= 1.0):
         raise ValueError(f"gait phase {phase} outside [0, 1]")

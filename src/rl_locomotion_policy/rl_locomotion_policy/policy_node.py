@@ -221,7 +221,7 @@ class PolicyNode(ControlPathNode):
     def _convert(self, topic: str, msg: Any) -> tuple[Any, float]:
         """(converted value, stamp s) of an input message."""
         if topic == "gait_phase":
-            stamp, phase = messages.gait_phase_sample(msg)
+            stamp, phase = messages.gait_phase_sample(msg, self.robot.step_duration)
             return phase, stamp
         stamp = ros_io.stamp_to_sec(msg.header.stamp)
         if topic == "joint_states":
