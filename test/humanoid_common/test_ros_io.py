@@ -25,3 +25,18 @@ def test_a_run_time_parameter_change_is_refused_with_a_reason() -> None:
         node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
+
+
+def test_writers_of_reliable_topics_keep_samples_for_resends_and_readers_keep_the_newest() -> None:
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    from humanoid_common import contract
+    from humanoid_common.ros_io import topic_qos, writer_qos
+
+    for name in ("joint_targets", "gait_phase", "desired_steps", "cmd_vel"):
+        assert writer_qos(name).depth == contract.RELIABLE_WRITER_DEPTH
+        assert writer_qos(name).reliability == ReliabilityPolicy.RELIABLE
+        assert topic_qos(name).depth == 1  # the control path's readers: the newest wins
+    assert writer_qos("imu/data").depth == 1  # best effort: nothing to resend
+    latched = writer_qos("height_map")
+    assert latched.depth == 1 and latched.durability == DurabilityPolicy.TRANSIENT_LOCAL

@@ -24,6 +24,12 @@ DIAGNOSTICS_RATE = 1.0
 # --- QoS profile names (resolved in ros_io) ---------------------------------------------
 QOS_SENSOR = "sensor"  # best effort, keep last 1: high-rate state, newest wins
 QOS_COMMAND = "command"  # reliable, keep last 1: commands and targets
+# Writers of reliable topics keep this many samples (100 ms of a 100 Hz stream): a reader
+# that missed a sample gets it resent instead of its successor (with keep-last 1 a resend was
+# already replaced by the next sample: a recorder beside a busy process lost gait_phase
+# messages). It adds no latency: samples go out as they are written. Readers choose their
+# own depth: 1 on the control path (the newest wins), deep in recorders and probes.
+RELIABLE_WRITER_DEPTH = 10
 QOS_LATCHED = "latched"  # reliable, transient local: maps, model facts
 QOS_EVENTS = "events"  # reliable, keep last 50: diagnostics
 

@@ -147,7 +147,7 @@ class _Probe:
 
         self.ros = RosProbe(domain_id, "realtime_probe")
         node = self.ros.node
-        self.cmd = node.create_publisher(Twist, "cmd_vel", ros_io.topic_qos("cmd_vel"))
+        self.cmd = node.create_publisher(Twist, "cmd_vel", ros_io.writer_qos("cmd_vel"))
         self.twist = Twist
         self._error_level = DiagnosticStatus.ERROR  # a motor_bridge error while starting (a fault) ends the run
         self.readers = {t: SampleReader(node, t, depth=READER_DEPTH) for t in ("odom", "gait_phase", "joint_targets")}

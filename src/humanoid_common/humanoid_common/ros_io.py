@@ -56,9 +56,21 @@ def topic_qos(name: str) -> QoSProfile:
     return QOS_PROFILES[contract.TOPICS[name].qos]
 
 
+def writer_qos(name: str) -> QoSProfile:
+    """The QoS a publisher of a contract topic offers: the contract's, with a reliable
+    volatile topic's history deepened to contract.RELIABLE_WRITER_DEPTH (resends, see
+    there). Latched topics keep 1: a late joiner gets the newest map, not the last ten."""
+    qos = topic_qos(name)
+    if (qos.reliability != ReliabilityPolicy.RELIABLE or qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
+            or qos.depth >= contract.RELIABLE_WRITER_DEPTH):
+        return qos
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=contract.RELIABLE_WRITER_DEPTH,
+                      reliability=qos.reliability, durability=qos.durability)
+
+
 def make_publisher(node: Node, name: str) -> Any:
-    """A publisher for a contract topic, with the contract's type and QoS."""
-    return node.create_publisher(topic_type(name), name, topic_qos(name))
+    """A publisher for a contract topic, with the contract's type and writer QoS."""
+    return node.create_publisher(topic_type(name), name, writer_qos(name))
 
 
 def make_subscription(node: Node, name: str, callback: Any, raw: bool = False, depth: int | None = None) -> Any:

@@ -110,7 +110,7 @@ class PolicyNode(ControlPathNode):
         self._rejected = 0
         self._last_warn = 0.0
         self.pub_targets = ros_io.make_publisher(self, "joint_targets")
-        self.pub_gated_cmd = self.create_publisher(Twist, "policy/cmd_vel", ros_io.topic_qos("cmd_vel"))
+        self.pub_gated_cmd = self.create_publisher(Twist, "policy/cmd_vel", ros_io.writer_qos("cmd_vel"))
         self._readers = {topic: SampleReader(self, topic) for topic in INPUTS}
         ros_io.make_subscription(self, "cmd_vel", locked(self.lock, self._on_cmd_vel))
         for name in ("stand", "walk", "damp", "reset"):
