@@ -110,6 +110,10 @@ def test_record_then_play_is_byte_identical_and_timed(start_node, probe, tmp_pat
         assert pub.wait_for_all_acked(Duration(seconds=5)), f"recorder did not acknowledge {topic}"
     assert recorder.stop() == 0, recorder.log()
     assert "wrote" in recorder.log_path.read_text()
+    # the stamped stream (1 s apart) arrived whole; cmd_vel has no header to judge
+    assert f"/joint_states: {N} received, 0 missing by their stamps" in recorder.log_path.read_text()
+    assert "0 messages missing by their stamps on 1 stamped topics" in recorder.log_path.read_text()
+    assert f"/joint_states: {N} received, 0 missing" in (bag / "metadata.yaml").read_text()  # custom_data: gaps
 
     recorded = bag_contents(bag)
     # The bag holds what came over the wire. Compare it to what was published as messages:

@@ -100,6 +100,10 @@ class BagWriter:
         self._writer.write(self._connections[topic], int(log_time_ns), data)
         self.counts[topic] += 1
 
+    def set_custom_data(self, key: str, value: str) -> None:
+        """A key-value pair in the bag's metadata.yaml (rosbag2 custom_data)."""
+        self._writer.set_custom_data(key, value)
+
     def close(self) -> None:
         """Finalise: index/summary and metadata.yaml; the bag is unreadable before this."""
         self._writer.close()

@@ -8,7 +8,9 @@ With no TOPIC, every topic in the graph is recorded, including ones that appear 
 (raw subscriptions) and written as-is, so the bag holds exactly the bytes on the wire.
 Log time is the receive time on the recorder's clock: system time, or /clock when
 use_sim_time is true (as `ros2 bag record --use-sim-time`; messages before the first /clock
-are stamped 0). Ctrl-C (SIGINT) or SIGTERM stops, finalises the bag and exits 0.
+are stamped 0). Ctrl-C (SIGINT) or SIGTERM stops, finalises the bag and exits 0. At the
+end, per topic whose messages carry a header, the messages received and those missing by
+their stamps (humanoid_common.bag_gaps) go to the log and to the bag's metadata.
 Exit status 2: bad arguments or an output that cannot be created.
 """
 
@@ -23,6 +25,7 @@ import time
 from datetime import datetime
 from pathlib import Path
 
+from humanoid_common.bag_gaps import GapCount, header_stamp_ns
 from humanoid_common.bag_io import DEFAULT_STORAGE, STORAGES, BagError, BagWriter
 
 DRAIN_S = 0.3  # after a stop request, keep taking already-received messages this long
@@ -88,6 +91,7 @@ class Recorder:
         # Names given relative resolve against the recorder's namespace, like rosbag2.
         self.wanted = {self.node.resolve_topic_name(t) for t in topics} if topics else None
         self._subscriptions: dict[str, object] = {}
+        self.gaps: dict[str, GapCount] = {}  # topics whose messages start with a header
         self._refused: set[str] = set()
         self._seen: set[str] = set()  # topics with a message written
         self.node.create_timer(discovery_period, self.discover)
@@ -119,9 +123,16 @@ class Recorder:
         if not self.writer.add_topic(topic, msgtype, [to_bag_qos(q) for q in offered]):
             return self._refuse(topic, f"no message definition for {msgtype}")
 
+        fields = list(cls.get_fields_and_field_types().items())
+        gaps = GapCount() if fields and fields[0] == ("header", "std_msgs/Header") else None
+        if gaps is not None:
+            self.gaps[topic] = gaps
+
         def on_message(data: bytes, topic: str = topic) -> None:
             # Receive time on the node clock (system, or /clock with use_sim_time).
             self.writer.write(topic, self.node.get_clock().now().nanoseconds, data)
+            if gaps is not None and (stamp := header_stamp_ns(data)) is not None:
+                gaps.add(stamp)
             if topic not in self._seen:  # says the subscription has matched (walk_demo waits for it)
                 self._seen.add(topic)
                 print(f"{FIRST_MESSAGE} {topic}", flush=True)
@@ -162,6 +173,17 @@ def record(recorder: Recorder, stop: threading.Event) -> None:
     executor.shutdown()
 
 
+def report_gaps(gaps: dict[str, GapCount], writer: BagWriter) -> None:
+    """Per topic with header stamps: received and missing (by the stamps) in the log, and
+    the same in the bag's metadata (custom_data 'gaps', one line per topic)."""
+    lines = [gaps[topic].summary().line(topic) for topic in sorted(gaps)]
+    for line in lines:
+        print(f"bag_record: {line}", flush=True)
+    missing = sum(gaps[t].summary().missing for t in gaps)
+    print(f"bag_record: {missing} messages missing by their stamps on {len(gaps)} stamped topics", flush=True)
+    writer.set_custom_data("gaps", "\n".join(lines))
+
+
 def main(argv: list[str] | None = None) -> int:
     from rclpy.utilities import remove_ros_args
 
@@ -185,6 +207,8 @@ def main(argv: list[str] | None = None) -> int:
         recorder = Recorder(writer, args.topics, args.exclude, args.discovery_period)
         record(recorder, stop)
     finally:
+        if recorder is not None:
+            report_gaps(recorder.gaps, writer)
         writer.close()  # always finalise: a bag without metadata.yaml is unreadable
         if recorder is not None:
             recorder.node.destroy_node()

@@ -1,0 +1,32 @@
+"""Gaps in a recorded stream from the header stamps (pure)."""
+
+from __future__ import annotations
+
+import pytest
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+
+from humanoid_common.bag_gaps import GapCount, header_stamp_ns
+
+
+def test_the_header_stamp_is_read_from_the_serialized_bytes() -> None:
+    msg = JointState(name=["a"], position=[1.0])
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 1797901870, 221211606
+    assert header_stamp_ns(serialize_message(msg)) == 1797901870 * 1_000_000_000 + 221211606
+    assert header_stamp_ns(b"\x00\x01\x00") is None  # too short
+    assert header_stamp_ns(b"\x00\x00\x00\x00" + bytes(8)) is None  # big endian: not read
+
+
+def test_missing_messages_are_counted_from_the_stamp_intervals() -> None:
+    counts = GapCount()
+    for k in range(100):  # 10 ms period; 3 lost in a row at 20-22, 1 at 50
+        if k not in (20, 21, 22, 50):
+            counts.add(1_000_000_000 + k * 10_000_000)
+    summary = counts.summary()
+    assert (summary.received, summary.missing) == (96, 4)
+    assert summary.period == pytest.approx(0.01) and summary.largest_gap == pytest.approx(0.04)
+    assert "96 received, 4 missing by their stamps" in summary.line("/odom")
+    steady = GapCount()
+    for k in range(50):  # jitter within half a period is no gap
+        steady.add(k * 10_000_000 + (3_000_000 if k % 2 else 0))
+    assert steady.summary().missing == 0
