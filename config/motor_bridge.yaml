@@ -18,7 +18,7 @@
     # "LOCAL_PORT:REMOTE_PORT" on 127.0.0.1 only; the emulator uses the mirrored ports.
     # About 3 motors fit one 1 Mbit/s bus at 1 kHz, hence four buses for ten motors.
     # Ports 7300-7307: below DDS's (7400 + 250 x domain) and outside Linux's ephemeral range
-    # (32768-60999), where any process's outgoing socket can hold a port (session 6: the
+    # (32768-60999), where any process's outgoing socket can hold a port (the
     # emulator once failed to bind 47107 while the other nodes started).
     buses:
       can0: {interface: udp_loopback, channel: "7300:7301"}

@@ -5,7 +5,7 @@
   ros__parameters:
     # --- input handling and safety -----------------------------------------------------
     # No IMU sample for this long: stop publishing, diagnostics ERROR, re-initialise the
-    # filter when samples return (issue 5). 50 ms = 25 missed samples at 500 Hz.
+    # filter when samples return. 50 ms = 25 missed samples at 500 Hz.
     imu_timeout: 0.05
     # joint_states older than this (stamp behind the IMU sample's stamp) are not used; the
     # estimator does not publish rather than fuse kinematics of a stale pose. 50 ms as above.
