@@ -176,10 +176,11 @@ def record(recorder: Recorder, stop: threading.Event) -> None:
 def report_gaps(gaps: dict[str, GapCount], writer: BagWriter) -> None:
     """Per topic with header stamps: received and missing (by the stamps) in the log, and
     the same in the bag's metadata (custom_data 'gaps', one line per topic)."""
-    lines = [gaps[topic].summary().line(topic) for topic in sorted(gaps)]
+    summaries = {topic: gaps[topic].summary() for topic in sorted(gaps)}
+    lines = [summary.line(topic) for topic, summary in summaries.items()]
     for line in lines:
         print(f"bag_record: {line}", flush=True)
-    missing = sum(gaps[t].summary().missing for t in gaps)
+    missing = sum(summary.missing for summary in summaries.values())
     print(f"bag_record: {missing} messages missing by their stamps on {len(gaps)} stamped topics", flush=True)
     writer.set_custom_data("gaps", "\n".join(lines))
 

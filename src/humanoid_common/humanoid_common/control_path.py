@@ -28,9 +28,8 @@ from rclpy.callback_groups import CallbackGroup
 from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile
 
-from humanoid_common.ros_io import topic_qos, topic_type
+from humanoid_common.ros_io import reader_qos, topic_type
 
 POLL_PERIOD = 0.1  # s: default idle period of a TriggerLoop (it checks it should still run)
 
@@ -62,12 +61,8 @@ class SampleReader:
     """
 
     def __init__(self, node: Node, topic: str, depth: int | None = None) -> None:
-        qos = topic_qos(topic)
-        if depth is not None:
-            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=qos.reliability,
-                             durability=qos.durability)
-        self.subscription = node.create_subscription(topic_type(topic), topic, _never_called, qos,
-                                                     callback_group=NOT_SERVED)
+        self.subscription = node.create_subscription(topic_type(topic), topic, _never_called,
+                                                     reader_qos(topic, depth), callback_group=NOT_SERVED)
         self._handle = self.subscription.handle
         self._type = self.subscription.msg_type
         self._context = node.context

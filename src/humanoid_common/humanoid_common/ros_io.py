@@ -56,6 +56,19 @@ def topic_qos(name: str) -> QoSProfile:
     return QOS_PROFILES[contract.TOPICS[name].qos]
 
 
+def with_depth(qos: QoSProfile, depth: int) -> QoSProfile:
+    """The same profile keeping the last `depth` samples."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=qos.reliability,
+                      durability=qos.durability)
+
+
+def reader_qos(name: str, depth: int | None = None) -> QoSProfile:
+    """The QoS a subscription of a contract topic asks for: the contract's, keeping `depth`
+    samples when given (deeper than the contract's for recorders and probes)."""
+    qos = topic_qos(name)
+    return qos if depth is None else with_depth(qos, depth)
+
+
 def writer_qos(name: str) -> QoSProfile:
     """The QoS a publisher of a contract topic offers: the contract's, with a reliable
     volatile topic's history deepened to contract.RELIABLE_WRITER_DEPTH (resends, see
@@ -64,8 +77,7 @@ def writer_qos(name: str) -> QoSProfile:
     if (qos.reliability != ReliabilityPolicy.RELIABLE or qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
             or qos.depth >= contract.RELIABLE_WRITER_DEPTH):
         return qos
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=contract.RELIABLE_WRITER_DEPTH,
-                      reliability=qos.reliability, durability=qos.durability)
+    return with_depth(qos, contract.RELIABLE_WRITER_DEPTH)
 
 
 def make_publisher(node: Node, name: str) -> Any:
@@ -79,11 +91,7 @@ def make_subscription(node: Node, name: str, callback: Any, raw: bool = False, d
     depth: a deeper reader queue than the contract's (recorders and test probes, which must
     not lose messages when their process falls behind; a control node wants the newest).
     """
-    qos = topic_qos(name)
-    if depth is not None:
-        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=qos.reliability,
-                         durability=qos.durability)
-    return node.create_subscription(topic_type(name), name, callback, qos, raw=raw)
+    return node.create_subscription(topic_type(name), name, callback, reader_qos(name, depth), raw=raw)
 
 
 def float64_sequence(values: np.ndarray) -> array.array:

@@ -95,9 +95,8 @@ class PolicyNode(ControlPathNode):
         self.declare_parameter("max_speed", 2.0)
         self.diag = ros_io.Diagnostics(self, "policy")
         self.lock = threading.Lock()
-        self.runtime: PolicyRuntime | None = None
         self._validate_parameters()
-        self._load_policy()
+        self.runtime = self._load_policy()  # or the node does not start
         self.inputs = Inputs(received={})
         self._joint_index = {n: i for i, n in enumerate(self.robot.joint_names)}
         self._latest: dict[str, Any] = {}  # converted inputs
@@ -126,14 +125,14 @@ class PolicyNode(ControlPathNode):
             self.control_loop = TriggerLoop(self, [(self._readers["gait_phase"], self._on_gait_phase)], self.lock,
                                      "policy", on_idle=self._watchdog, idle_period=idle)
         autostart = self.get_parameter("autostart").value
-        if self.runtime and autostart in ("stand", "walk"):
+        if autostart in ("stand", "walk"):
             self._change(*self.runtime.request(autostart))
         if self.control_loop is not None:
             self.control_loop.start()
 
     # --- set-up ---------------------------------------------------------------------------
 
-    def _load_policy(self) -> None:
+    def _load_policy(self) -> PolicyRuntime:
         path = Path(self.get_parameter("policy_path").value or default_policy_path())
         try:
             policy = load_policy(path, self.robot)
@@ -142,9 +141,9 @@ class PolicyNode(ControlPathNode):
         forward = policy.warm_up(WARM_UP_CALLS)
         limits = SafetyLimits(max_input_age=float(self.get_parameter("max_input_age").value),
                               confirm_ticks=int(self.get_parameter("confirm_ticks").value))
-        self.runtime = PolicyRuntime(policy, self.robot, limits)
         self.diag.report("ok", f"loaded policy {path} (commit {policy.contract.training_commit}); "
                                f"warmed up, forward pass {1e3 * forward:.2f} ms")
+        return PolicyRuntime(policy, self.robot, limits)
 
     def _refuse_to_start(self, reason: str) -> NoReturn:
         """A configuration error: say why (diagnostics, log) and exit with status 2, so
@@ -256,8 +255,6 @@ class PolicyNode(ControlPathNode):
     # --- control ----------------------------------------------------------------------------------
 
     def _tick(self) -> None:
-        if self.runtime is None:
-            return
         now = self._now()
         self._last_tick = now
         self._publish_gated_command(now)
@@ -283,7 +280,6 @@ class PolicyNode(ControlPathNode):
 
     def _publish_gated_command(self, now: float) -> None:
         """The planner's command: zero unless walking; on change and every GATED_CMD_PERIOD."""
-        assert self.runtime is not None
         walking = self.runtime.mode is Mode.WALKING
         vx, vy = (float(v) for v in (self._current_command() if walking else np.zeros(2)))
         if (vx, vy) == self._gated and now - self._gated_time < GATED_CMD_PERIOD:
@@ -295,7 +291,7 @@ class PolicyNode(ControlPathNode):
 
     def _watchdog(self) -> None:
         """A chain that stopped ticking the policy: tick once, which trips on the stale input."""
-        if self.runtime is None or self.runtime.mode not in (Mode.STANDING, Mode.WALKING):
+        if self.runtime.mode not in (Mode.STANDING, Mode.WALKING):
             return
         limit = self.runtime.limits.max_input_age
         if self._now() - self._last_tick > limit and self.inputs.received:
@@ -312,9 +308,6 @@ class PolicyNode(ControlPathNode):
             self._damp_client.call_async(Trigger.Request())
 
     def _on_request(self, name: str, response: Trigger.Response) -> Trigger.Response:
-        if self.runtime is None:
-            response.success, response.message = False, "no policy loaded"
-            return response
         ok, text, change = self.runtime.request(name)
         self._change(ok, text, change)
         response.success, response.message = ok, text

@@ -372,7 +372,7 @@ class StateEstimatorNode(ControlPathNode):
         if not self._publish_due(stamp):  # between two publishes: the IMU alone, no joint sample needed
             for sample in self._pairing.release_held():
                 self._filter(sample, now)
-            self._propagate(msg, stamp)
+            self._propagate(stamp, quat, accel)
             return
         for sample in self._pairing.add_imu(stamp, msg, self._steady_now()):
             self._filter(sample, now)
@@ -388,12 +388,11 @@ class StateEstimatorNode(ControlPathNode):
             return None
         return dt
 
-    def _propagate(self, msg: Any, stamp: float) -> None:
+    def _propagate(self, stamp: float, quat: tuple[float, ...], accel: tuple[float, ...]) -> None:
         """Prediction only, for an IMU sample between two publishes (estimator.propagate)."""
         dt = self._since_filtered(stamp)
         if dt is None:
             return
-        quat, _, accel = imu_vectors(msg)
         try:
             self._estimator.propagate(dt, np.array(quat), np.array(accel), self._trust(stamp))
         except ValueError as err:
