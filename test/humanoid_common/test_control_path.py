@@ -62,6 +62,18 @@ def test_a_reader_is_left_to_its_consumer_and_keeps_the_newest(node: Node) -> No
     executor.shutdown()
 
 
+def test_a_reader_skips_and_counts_bytes_that_are_not_a_message_of_its_topic(node: Node) -> None:
+    reader = SampleReader(node, "gait_phase", depth=5)
+    pub = make_publisher(node, "gait_phase")
+    _wait_matched(node, "gait_phase")
+    pub.publish(b"\x00\x01\x00\x00\xff\xff\xff\x7f")  # a sequence claiming 2^31 dimensions
+    pub.publish(_message(7.0))
+    assert reader.wait(5.0)
+    time.sleep(0.1)
+    assert [m.data[0] for m in reader.take_all()] == [7.0]
+    assert reader.malformed == 1
+
+
 def test_the_trigger_loop_calls_the_handler_per_message_under_the_lock_and_idles(node: Node) -> None:
     reader = SampleReader(node, "gait_phase", depth=10)
     pub = make_publisher(node, "gait_phase")

@@ -29,9 +29,11 @@ from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
-from humanoid_common.ros_io import reader_qos, topic_type
+from humanoid_common import contract, wire
+from humanoid_common.ros_io import best_effort, reader_qos, topic_type
 
 POLL_PERIOD = 0.1  # s: default idle period of a TriggerLoop (it checks it should still run)
+MALFORMED_LOG_PERIOD = 1.0  # s: at most one log line per reader per period for malformed messages
 
 
 class _NotServed(CallbackGroup):
@@ -57,25 +59,42 @@ class SampleReader:
     depth: reader queue length (the contract's keep-last depth when None); a consumer that
     needs every sample (the estimator's joint samples) keeps more, one that needs the
     newest keeps 1. `newest` remembers the last message taken, so a consumer can ask for
-    the latest value whether or not a new one came.
+    the latest value whether or not a new one came. The reader is best effort whatever
+    the writer offers (`ros_io.best_effort`): a sample the middleware drops is a missed
+    period, which the consumers' input-age checks already catch; resending it late would
+    not help a control loop.
     """
 
     def __init__(self, node: Node, topic: str, depth: int | None = None) -> None:
         self.subscription = node.create_subscription(topic_type(topic), topic, _never_called,
-                                                     reader_qos(topic, depth), callback_group=NOT_SERVED)
+                                                     best_effort(reader_qos(topic, depth)), callback_group=NOT_SERVED)
         self._handle = self.subscription.handle
         self._type = self.subscription.msg_type
+        self._type_name = contract.TOPICS[topic].type
+        self._topic = topic
+        self._logger = node.get_logger()
+        self.malformed = 0
         self._context = node.context
         self.newest: Any = None
         self.newest_info: dict[str, Any] | None = None
 
     def take(self) -> Any:
-        """The oldest queued message, or None when the queue is empty."""
-        taken = self._handle.take_message(self._type, False)
-        if taken is None:
-            return None
-        self.newest, self.newest_info = taken
-        return self.newest
+        """The oldest queued message, or None when the queue is empty. Messages arrive as
+        bytes and are decoded by `wire` (a rosbags dataclass, numbers as numpy arrays);
+        bytes that are not a message of the topic's type are counted in `malformed`,
+        logged (throttled) and skipped."""
+        while (taken := self._handle.take_message(self._type, True)) is not None:
+            raw, info = taken
+            try:
+                self.newest = wire.decode(raw, self._type_name)
+            except wire.MalformedMessageError as err:
+                self.malformed += 1
+                self._logger.warning(f"{self._topic}: malformed message skipped ({self.malformed} so far): {err}",
+                                     throttle_duration_sec=MALFORMED_LOG_PERIOD)
+                continue
+            self.newest_info = info
+            return self.newest
+        return None
 
     def take_all(self) -> list[Any]:
         """Every queued message, oldest first."""

@@ -69,6 +69,14 @@ def reader_qos(name: str, depth: int | None = None) -> QoSProfile:
     return qos if depth is None else with_depth(qos, depth)
 
 
+def best_effort(qos: QoSProfile) -> QoSProfile:
+    """The same profile, best effort: a reader of the control chain that wants the newest
+    sample. It matches reliable writers too, and spares each sample the acknowledgement
+    round trip (a heartbeat out, an acknack back, each a wake-up of a middleware thread)."""
+    return QoSProfile(history=qos.history, depth=qos.depth, reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=qos.durability)
+
+
 def writer_qos(name: str) -> QoSProfile:
     """The QoS a publisher of a contract topic offers: the contract's, with a reliable
     volatile topic's history deepened to contract.RELIABLE_WRITER_DEPTH (resends, see
@@ -115,14 +123,13 @@ def joint_vector(
     values: Sequence[float] = getattr(msg, field)
     if len(values) != len(msg.name):
         raise ValueError(f"{field} has {len(values)} values for {len(msg.name)} names")
-    unknown = [n for n in msg.name if n not in index_of]
-    if unknown:
-        raise ValueError(f"unknown joint name(s) {unknown}")
-    if len(set(msg.name)) != len(msg.name):
+    index = [index_of.get(name, -1) for name in msg.name]
+    if -1 in index:
+        raise ValueError(f"unknown joint name(s) {[n for n in msg.name if n not in index_of]}")
+    if len(set(index)) != len(index):
         raise ValueError("duplicate joint names")
     out = np.full(size, np.nan)
-    for name, value in zip(msg.name, values, strict=True):
-        out[index_of[name]] = value
+    out[index] = np.asarray(values, dtype=np.float64)
     if np.isnan(out).any():
         missing = [n for n, i in index_of.items() if math.isnan(out[i])]
         raise ValueError(f"missing or NaN joint value(s) for {missing}")
