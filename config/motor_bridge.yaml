@@ -10,6 +10,12 @@
     enable_ramp_time: 2.0       # s, enabling ramps from the measured pose to q_ref
     damping_kd: 1.0             # N m s / rad per motor in damping and fault (Kp = 0)
     shutdown_damping_time: 2.0  # s of damping sent on SIGINT/SIGTERM if the motors are in motor mode
+    # motor health (8-byte replies carry byte 6 temperature, byte 7 error code; 6- and 7-byte ones neither)
+    temperature_offset: 0.0     # deg C = byte 6 - temperature_offset (the scale is the vendor's: check yours)
+    temperature_warn: 70.0      # deg C: a warning on diagnostics
+    temperature_fault: 85.0     # deg C: fault (every motor damping) while in motor mode
+    frozen_encoder_time: 0.2    # s of bit-identical position and velocity replies ...
+    frozen_encoder_torque_share: 0.5  # ... at >= this share of the motor's torque_limit: fault (frozen encoder)
     # --- node (motor_emulator) ---
     emulator_rate: 1000.0       # Hz, rotor dynamics step when not coupled to a simulation
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -29,6 +30,7 @@ class Rig:
         self.core = BridgeCore(MAP, SETTINGS, self.t)
         self.emu = MotorEmulator.with_rotors(MAP, q0=ROBOT.q_ref * 0.5)
         self.silent: set[int] = set()
+        self.rewrite: dict[int, Callable[[bytes], bytes]] = {}  # motor index -> what its reply becomes
         self.frames: list[tuple[str, int, bytes]] = []
 
     def run(self, seconds: float, target: np.ndarray | None = None) -> None:
@@ -39,8 +41,9 @@ class Rig:
             index = MAP.motor_index()
             for bus, can_id, data in self.frames:
                 reply = self.emu.on_frame(bus, can_id, data, self.t)
-                if reply is not None and index[(bus, can_id)] not in self.silent:
-                    self.core.on_reply(bus, 0, reply, self.t + 2e-4)
+                i = index[(bus, can_id)]
+                if reply is not None and i not in self.silent:
+                    self.core.on_reply(bus, 0, self.rewrite.get(i, bytes)(reply), self.t + 2e-4)
             for _ in range(2):  # shafts at 1 kHz
                 self.emu.step(self.t, DT / 2)
                 self.t += DT / 2
@@ -186,9 +189,69 @@ def test_bad_frames_are_counted_never_raised() -> None:
     assert {e.key for e in core.drain_events()} >= {"malformed", "unknown_id", "tx_full", "bus_error"}
 
 
+def test_a_hot_motor_warns_then_faults_every_motor() -> None:
+    rig = Rig()
+    rig.active()
+    hot = 2  # right_hip_pitch
+    rig.rewrite[hot] = lambda reply: reply[:6] + bytes((75, 0))  # an 8-byte reply: 75 C, no error
+    rig.run(0.05, target=ROBOT.q_ref)
+    assert rig.core.state is State.ACTIVE and rig.core.health.temperature[hot] == 75.0
+    assert any(e.key == "temperature" and "right_hip_pitch at 75 C" in e.message for e in rig.core.drain_events())
+    rig.rewrite[hot] = lambda reply: reply[:6] + bytes((int(SETTINGS.temperature_fault) + 1, 0))
+    rig.run(0.01, target=ROBOT.q_ref)
+    assert rig.core.state is State.FAULT and damping(rig.commands())
+    assert any("right_hip_pitch at 86 C" in e.message and e.level == "error" for e in rig.core.drain_events())
+
+
+def _stuck(i: int, torque_share: float) -> Callable[[bytes], bytes]:
+    """Motor i's replies with one position and velocity, at torque_share of its torque limit."""
+    spec, limit = MAP.motors[i], MAP.vector("torque_limit")[i]
+    frozen = codec.encode_reply(spec.can_id, 0.3, 0.0, torque_share * limit, spec.ranges)
+    return lambda reply: frozen
+
+
+def test_a_frozen_encoder_under_torque_faults_and_a_still_lightly_loaded_one_does_not() -> None:
+    rig = Rig()
+    rig.active()
+    rig.rewrite[3] = _stuck(3, 0.2)  # still, at a fifth of its limit: a joint holding a pose
+    rig.run(0.5, target=ROBOT.q_ref)
+    assert rig.core.state is State.ACTIVE
+    rig.rewrite[3] = _stuck(3, 0.7)
+    rig.run(0.15, target=ROBOT.q_ref)
+    assert rig.core.state is State.ACTIVE  # not yet frozen_encoder_time
+    rig.run(0.1, target=ROBOT.q_ref)
+    assert rig.core.state is State.FAULT and damping(rig.commands())
+    assert any(f"encoder of {MAP.motors[3].joint} frozen" in e.message for e in rig.core.drain_events())
+
+
+def test_commands_and_replies_from_another_sender_are_reported_and_fault_while_commanded() -> None:
+    spec = MAP.motors[0]
+    reply = codec.encode_reply(spec.can_id, 0.0, 0.0, 0.0, spec.ranges)
+    rig = Rig()
+    rig.run(0.02)
+    rig.core.on_reply(spec.bus, spec.can_id, bytes(8), rig.t)  # a command to motor 0 nobody here sent
+    rig.core.on_reply(spec.bus, 0, reply, rig.t)  # a second reply to one command
+    assert rig.core.state is State.DISABLED  # at rest: reported, nothing to damp
+    events = rig.core.drain_events()
+    assert {e.key for e in events if e.level == "error"} >= {"foreign_command", "excess_replies"}
+    c = rig.core.counters.values
+    assert (c["foreign_commands"], c["excess_replies"], c["foreign_frames"]) == (1, 1, 0)
+    for forged in ((spec.bus, spec.can_id, bytes(8)), (spec.bus, 0, reply)):
+        rig = Rig()
+        rig.active()
+        rig.core.on_reply(*forged, rig.t)
+        assert rig.core.state is State.FAULT
+        rig.run(0.01)
+        assert damping(rig.commands())
+
+
 def test_settings_are_validated() -> None:
     with pytest.raises(ValueError, match="rate"):
         BridgeSettings(rate=0.0)
+    with pytest.raises(ValueError, match="temperature_warn"):
+        BridgeSettings(temperature_warn=90.0, temperature_fault=80.0)
+    with pytest.raises(ValueError, match="frozen_encoder_torque_share"):
+        BridgeSettings(frozen_encoder_torque_share=math.nan)
 
 
 def test_loop_on_the_virtual_bus_gets_every_reply(virtual_map) -> None:

@@ -55,7 +55,8 @@ class MotorBridgeNode(Node):
         defaults = BridgeSettings()
         values = {k: float(self.declare_parameter(k, float(getattr(defaults, k))).value)
                   for k in ("rate", "target_timeout", "motor_timeout", "enable_ramp_time", "damping_kd",
-                            "shutdown_damping_time")}
+                            "shutdown_damping_time", "temperature_offset", "temperature_warn", "temperature_fault",
+                            "frozen_encoder_time", "frozen_encoder_torque_share")}
         try:
             self.mmap: MotorMap = load_motor_map(path)
             settings = BridgeSettings(**values)

@@ -11,7 +11,15 @@ Safety rules enforced here, not in the node:
   torque limit (the firmware does not clamp);
 - no joint_targets for target_timeout (once they started flowing) -> damping;
 - a motor without a reply for motor_timeout while commanded -> fault;
-- every frame is encoded by the codec, which refuses NaN: a failed encode faults.
+- every frame is encoded by the codec, which refuses NaN: a failed encode faults;
+- motor health (`MotorHealth`): a motor reporting an error code or a temperature at
+  temperature_fault, or whose encoder is frozen (position and velocity replies unchanged
+  for frozen_encoder_time while it reports frozen_encoder_torque_share of its torque
+  limit or more) faults while commanded; temperature_warn warns;
+- traffic that is not the bridge's own: a command frame to one of its motors that it did
+  not send (`foreign_commands`) or more replies from a motor than frames sent to it
+  (`excess_replies`: someone else answers for it, so its readings cannot be trusted)
+  faults while commanded and is reported in any state.
 State changes and bad input become `Event`s that the node publishes on diagnostics.
 """
 
@@ -50,13 +58,25 @@ class BridgeSettings:
     damping_kd: float = 1.0  # N m s / rad
     shutdown_damping_time: float = 2.0  # s of damping commands sent on shutdown (motors in motor mode)
     master_id: int = 0  # CAN id of the host
+    # 8-byte replies carry a temperature byte; deg C = raw - temperature_offset (vendor-specific)
+    temperature_offset: float = 0.0
+    temperature_warn: float = 70.0  # deg C: warn
+    temperature_fault: float = 85.0  # deg C: fault while commanded
+    frozen_encoder_time: float = 0.2  # s of unchanged position and velocity replies ...
+    frozen_encoder_torque_share: float = 0.5  # ... under at least this share of the torque limit
 
     def __post_init__(self) -> None:
         for name in ("rate", "target_timeout", "motor_timeout", "enable_ramp_time", "damping_kd",
-                     "shutdown_damping_time"):
+                     "shutdown_damping_time", "temperature_warn", "temperature_fault", "frozen_encoder_time",
+                     "frozen_encoder_torque_share"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be finite and > 0, got {value}")
+        if not math.isfinite(self.temperature_offset):
+            raise ValueError(f"temperature_offset must be finite, got {self.temperature_offset}")
+        if not self.temperature_warn < self.temperature_fault:
+            raise ValueError(f"temperature_warn ({self.temperature_warn}) must be below temperature_fault "
+                             f"({self.temperature_fault})")
 
 
 @dataclass(frozen=True)
@@ -84,12 +104,27 @@ class MotorReadings:
 
 
 @dataclass
+class MotorHealth:
+    """Per motor: what the health checks remember between replies."""
+
+    temperature: np.ndarray  # deg C, NaN until an 8-byte reply
+    commands: np.ndarray  # frames sent to the motor (int)
+    replies: np.ndarray  # replies from it (int)
+    last_pv: list[tuple[float, float] | None]  # the previous reply's (position, velocity), protocol units
+    frozen_since: np.ndarray  # s, since when the encoder is unchanged under torque; NaN while it moves
+
+    @classmethod
+    def empty(cls, n: int) -> MotorHealth:
+        return cls(np.full(n, np.nan), np.zeros(n, int), np.zeros(n, int), [None] * n, np.full(n, np.nan))
+
+
+@dataclass
 class Counters:
     """Bad input and traffic, for diagnostics and the benchmark."""
 
     values: dict[str, int] = field(default_factory=lambda: dict.fromkeys(
-        ("frames_sent", "replies", "malformed_frames", "unknown_ids", "foreign_frames", "bus_errors",
-         "tx_full", "rejected_targets", "clipped_targets", "encode_errors"), 0))
+        ("frames_sent", "replies", "malformed_frames", "unknown_ids", "foreign_frames", "foreign_commands",
+         "excess_replies", "bus_errors", "tx_full", "rejected_targets", "clipped_targets", "encode_errors"), 0))
 
     def add(self, key: str, n: int = 1) -> None:
         self.values[key] = self.values.get(key, 0) + n
@@ -103,9 +138,11 @@ class BridgeCore:
         self.settings = settings
         self.state = State.DISABLED
         self.readings = MotorReadings.empty(len(mmap.motors))
+        self.health = MotorHealth.empty(len(mmap.motors))
         self.counters = Counters()
         self.events: list[Event] = []
         self._index = mmap.motor_index()
+        self._command_ids = {(m.bus, m.can_id) for m in mmap.motors}
         self._robot = mmap.robot
         self._kp = mmap.vector("kp")
         self._kd = mmap.vector("kd")
@@ -147,7 +184,12 @@ class BridgeCore:
     def on_reply(self, bus: str, arbitration_id: int, data: bytes, now: float) -> int | None:
         """A frame received on `bus`; returns the motor index it updated, or None (counted)."""
         if arbitration_id != self.settings.master_id:
-            self.counters.add("foreign_frames")
+            if (bus, arbitration_id) in self._command_ids:  # a command this bridge did not send
+                self.counters.add("foreign_commands")
+                self._distrust(now, "foreign_command", f"{bus}: a command to motor id {arbitration_id} from "
+                                                       "another sender")
+            else:
+                self.counters.add("foreign_frames")
             return None
         try:
             motor_id = codec.reply_motor_id(data)
@@ -167,9 +209,58 @@ class BridgeCore:
         self.readings.tau[i] = spec.from_raw_torque(reply.t)
         self.readings.last_reply[i] = now
         self.counters.add("replies")
-        if reply.error_code and self.state in COMMANDED and self.state is not State.FAULT:
-            self._enter(State.FAULT, now, "error", f"fault: {spec.joint} reports error code {reply.error_code}")
+        self._check_health(i, reply, now)
         return i
+
+    # --- motor health ---------------------------------------------------------------------
+    def _check_health(self, i: int, reply: codec.MotorReply, now: float) -> None:
+        """One reply's health checks (module docstring): error code, temperature, a frozen
+        encoder, more replies than commands."""
+        joint, health, settings = self.mmap.motors[i].joint, self.health, self.settings
+        health.replies[i] += 1
+        if health.replies[i] > health.commands[i]:
+            self.counters.add("excess_replies")
+            self._distrust(now, "excess_replies", f"{joint}: {health.replies[i]} replies to {health.commands[i]} "
+                                                  "commands (another sender answers for it)")
+        if reply.error_code:
+            self._fault_if_commanded(now, f"{joint} reports error code {reply.error_code}")
+        if reply.temperature_raw is not None:
+            celsius = reply.temperature_raw - settings.temperature_offset
+            health.temperature[i] = celsius
+            if celsius >= settings.temperature_fault:
+                self._fault_if_commanded(now, f"{joint} at {celsius:g} C (temperature_fault "
+                                              f"{settings.temperature_fault:g})")
+            elif celsius >= settings.temperature_warn:
+                self._emit("warn", "temperature",
+                           f"{joint} at {celsius:g} C (temperature_warn {settings.temperature_warn:g})")
+        self._check_encoder(i, reply, now)
+
+    def _check_encoder(self, i: int, reply: codec.MotorReply, now: float) -> None:
+        """An encoder is frozen when its position and velocity replies stay bit for bit the
+        same under torque: a held joint still jitters by a count or two, a loaded motor
+        that truly stands still reads a constant position only at low torque."""
+        health = self.health
+        unchanged = health.last_pv[i] == (reply.p, reply.v)
+        health.last_pv[i] = (reply.p, reply.v)
+        loaded = abs(reply.t) >= self.settings.frozen_encoder_torque_share * self._limit[i]
+        if not (unchanged and loaded and self.state in (State.ENABLING, State.ACTIVE)):
+            health.frozen_since[i] = math.nan
+            return
+        if math.isnan(health.frozen_since[i]):
+            health.frozen_since[i] = now
+        elif now - health.frozen_since[i] >= self.settings.frozen_encoder_time:
+            self._fault_if_commanded(now, f"encoder of {self.mmap.motors[i].joint} frozen: position and velocity "
+                                          f"unchanged for {now - health.frozen_since[i]:.3f} s at {reply.t:.1f} N m")
+
+    def _fault_if_commanded(self, now: float, reason: str) -> None:
+        if self.state in COMMANDED and self.state is not State.FAULT:
+            self._enter(State.FAULT, now, "error", f"fault: {reason}, all motors damping")
+
+    def _distrust(self, now: float, key: str, message: str) -> None:
+        """Traffic on the bus that is not the bridge's own: an error in any state, a fault
+        while commanded (the readings, or the motors' commands, are no longer its own)."""
+        self._emit("error", key, message)
+        self._fault_if_commanded(now, message)
 
     def on_bus_error(self, bus: str, message: str, tx_full: bool = False) -> None:
         """A send or receive error on `bus` (counted; a motor it silences will fault)."""
@@ -199,6 +290,7 @@ class BridgeCore:
         self._watchdogs(now)
         if self._specials:
             special = self._specials.pop(0)
+            self.health.commands += 1
             return [(m.bus, m.can_id, special) for m in self.mmap.motors]
         frames = []
         for i, cmd in enumerate(self._commands(now)):
@@ -209,6 +301,7 @@ class BridgeCore:
                 self.counters.add("encode_errors")
                 self._enter(State.FAULT, now, "error", f"fault: cannot encode {spec.joint}: {err}")
                 return self.cycle(now)
+        self.health.commands += 1  # one frame per motor (the caller sends them all or counts the errors)
         return frames
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
