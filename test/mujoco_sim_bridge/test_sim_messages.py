@@ -1,8 +1,10 @@
-"""Samples -> contract messages: quaternion order, frames, stamps, refilled messages."""
+"""Samples -> contract messages: quaternion order, frames, stamps, encoded sensor messages."""
 
 from __future__ import annotations
 
 import numpy as np
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import Imu, JointState
 
 from humanoid_common import contract
 from humanoid_common.robot import load_robot_config
@@ -25,7 +27,9 @@ def test_messages_carry_the_simulator_state_in_ros_conventions() -> None:
     sim.data.qvel[0:6] = [0.1, 0.2, 0.0, 0.0, 0.0, 0.5]
     sim.forward()
     stamp = messages.sim_stamp(sim.time)
-    imu = messages.imu_msg(sim.imu(), stamp)
+    encoders = messages.SensorEncoders(ROBOT.joint_names)
+    imu = deserialize_message(encoders.imu(sim.imu(), stamp), Imu)
+    assert (imu.header.stamp.sec, imu.header.stamp.nanosec) == (stamp.sec, stamp.nanosec)
     assert imu.header.frame_id == contract.FRAME_IMU
     np.testing.assert_allclose([imu.orientation.w, imu.orientation.z], [np.cos(0.1), np.sin(0.1)])
     assert imu.angular_velocity.z == 0.5
@@ -37,7 +41,8 @@ def test_messages_carry_the_simulator_state_in_ros_conventions() -> None:
     assert len(feet.poses) == 2 and feet.poses[0].position.y < 0 < feet.poses[1].position.y  # right, left
     contacts = messages.contacts_msg(gt)
     assert contacts.layout.dim[0].label == "right,left" and len(contacts.data) == 2
-    reused = messages.joint_state_msg(sim.joint_state(), ROBOT.joint_names, stamp)
-    again = messages.joint_state_msg(sim.joint_state(), ROBOT.joint_names, stamp, out=reused)
-    assert again is reused and list(again.name) == list(ROBOT.joint_names)
-    np.testing.assert_allclose(again.position, sim.data.qpos[7:])
+    joints = deserialize_message(encoders.joint_state(sim.joint_state(), stamp), JointState)
+    assert list(joints.name) == list(ROBOT.joint_names) and joints.header.stamp.nanosec == stamp.nanosec
+    np.testing.assert_allclose(joints.position, sim.data.qpos[7:])
+    np.testing.assert_allclose(joints.velocity, sim.data.qvel[6:])
+    assert len(joints.effort) == ROBOT.num_joints

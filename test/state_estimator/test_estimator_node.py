@@ -18,7 +18,7 @@ from rclpy.time import Time
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from humanoid_common import contract
+from humanoid_common import contract, wire
 from humanoid_common.paths import config_file
 from humanoid_common.robot import load_robot_config
 from humanoid_common.ros_io import make_publisher, make_subscription, stamp_to_sec
@@ -163,7 +163,8 @@ class InProcessEstimator:
         while self.node.count_subscribers("joint_states") < 1 and time.monotonic() < end:
             time.sleep(0.01)
 
-    def _record(self, msg) -> None:  # type: ignore[no-untyped-def]
+    def _record(self, raw: bytes) -> None:
+        msg = wire.decode(raw, "nav_msgs/msg/Odometry")  # the node publishes encoded bytes
         p, v = msg.pose.pose.position, msg.twist.twist.linear
         self.odom[round(stamp_to_sec(msg.header.stamp), 6)] = np.array([p.x, p.y, p.z, v.x, v.y, v.z])
 

@@ -5,7 +5,6 @@ Nodes import this; pure cores never do.
 
 from __future__ import annotations
 
-import array
 import gc
 import importlib
 import math
@@ -100,12 +99,6 @@ def make_subscription(node: Node, name: str, callback: Any, raw: bool = False, d
     not lose messages when their process falls behind; a control node wants the newest).
     """
     return node.create_subscription(topic_type(name), name, callback, reader_qos(name, depth), raw=raw)
-
-
-def float64_sequence(values: np.ndarray) -> array.array:
-    """float64 values -> array('d'): the sequence type rclpy stores in a float64[] field
-    without a per-element check (a list of floats is checked element by element)."""
-    return array.array("d", np.ascontiguousarray(values, dtype=np.float64).tobytes())
 
 
 def stamp_to_sec(stamp: Any) -> float:

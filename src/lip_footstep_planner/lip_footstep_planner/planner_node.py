@@ -31,9 +31,9 @@ import numpy as np
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rclpy.time import Time
-from std_msgs.msg import Float32MultiArray, Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float32MultiArray
 
-from humanoid_common import contract
+from humanoid_common import contract, wire
 from humanoid_common.control_path import ControlPathNode, SampleReader, TriggerLoop, locked
 from humanoid_common.robot import load_robot_config
 from humanoid_common.ros_io import Diagnostics, make_publisher, make_subscription, run_node, stamp_to_sec
@@ -95,6 +95,8 @@ class PlannerNode(ControlPathNode):
         self.pub_steps = make_publisher(self, "desired_steps")
         self.pub_markers = make_publisher(self, "planner/markers")
         self.pub_phase = make_publisher(self, "gait_phase")
+        self._steps_encoder = wire.pose_array_encoder(len(contract.FEET), self.frame_id)
+        self._phase_encoder = wire.gait_phase_encoder()
         self.trigger: str = p["trigger"]
         self.lock = threading.Lock()
         self._next_markers = -np.inf
@@ -243,19 +245,20 @@ class PlannerNode(ControlPathNode):
         command = self.command.value(now)
         plan = self.planner.update(gait, self.base.com[None], self.base.com_vel[None], feet[None], command[None])
         plan, _ = place_on_terrain(plan, gait.swing_foot, self.terrain)
-        self._publish(Time(nanoseconds=round(now * 1e9)).to_msg(), now, gait, plan, command)
+        self._publish(now, gait, plan, command)
 
-    def _publish(self, stamp: Any, now: float, gait: GaitState, plan: StepPlan, command: np.ndarray) -> None:
-        """desired_steps, then markers, then gait_phase (the policy's trigger) last; stamp = now (s)."""
-        steps = ros_convert.steps_message(plan.targets[0], plan.headings[0])
-        steps.header.stamp, steps.header.frame_id = stamp, self.frame_id
-        self.pub_steps.publish(steps)
+    def _publish(self, now: float, gait: GaitState, plan: StepPlan, command: np.ndarray) -> None:
+        """desired_steps, then markers, then gait_phase (the policy's trigger) last, stamped now (s)."""
+        targets, headings = plan.targets[0], plan.headings[0]
+        poses = (wire.yaw_pose(targets[k], float(headings[k])) for k in range(len(contract.FEET)))
+        self.pub_steps.publish(self._steps_encoder.encode(*wire.stamp_fields(now), *poses))
         swing = int(gait.swing_foot[0])
         assert self.base is not None
         if now >= self._next_markers and self.pub_markers.get_subscription_count() > 0:
             self._next_markers = now + 1.0 / MARKER_RATE
-            marks = ros_convert.markers(plan.targets[0], plan.headings[0], swing, plan.final_icp[0],
-                                        float(plan.targets[0, 1 - swing, 2]), self.base.com, command)
+            marks = ros_convert.markers(targets, headings, swing, plan.final_icp[0],
+                                        float(targets[1 - swing, 2]), self.base.com, command)
+            stamp = Time(nanoseconds=round(now * 1e9)).to_msg()
             for m in marks.markers:
                 m.header.stamp, m.header.frame_id = stamp, self.frame_id
             self.pub_markers.publish(marks)
@@ -265,9 +268,7 @@ class PlannerNode(ControlPathNode):
             "step_index": gait.step_index[0], "remaining_time": gait.remaining[0],
             "step_duration": gait.step_duration, "right_stance": stance[0], "left_stance": stance[1],
         }
-        phase = Float64MultiArray(data=contract.encode_gait_phase(values))
-        phase.layout.dim = [MultiArrayDimension(label=contract.GAIT_PHASE_LABEL, size=len(values), stride=len(values))]
-        self.pub_phase.publish(phase)
+        self.pub_phase.publish(self._phase_encoder.encode(contract.encode_gait_phase(values)))
 
 
 def main(args: list[str] | None = None) -> None:

@@ -115,11 +115,6 @@ def pose(position: np.ndarray, yaw: float) -> Pose:
                 orientation=yaw_quaternion(float(yaw)))
 
 
-def steps_message(targets: np.ndarray, headings: np.ndarray) -> PoseArray:
-    """desired_steps: targets (2, 3) m, headings (2,) rad, [right, left]; header set by the caller."""
-    return PoseArray(poses=[pose(targets[k], headings[k]) for k in range(len(contract.FEET))])
-
-
 FOOT_COLOURS = (ColorRGBA(r=0.9, g=0.2, b=0.2, a=1.0), ColorRGBA(r=0.2, g=0.4, b=0.9, a=1.0))  # right, left
 
 

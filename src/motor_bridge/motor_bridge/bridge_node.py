@@ -20,7 +20,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from humanoid_common import contract
+from humanoid_common import contract, wire
 from humanoid_common.paths import config_file
 from humanoid_common.ros_io import Diagnostics, joint_vector, make_publisher, make_subscription, run_node
 from motor_bridge.motor_map import MotorMap, load_motor_map
@@ -71,6 +71,7 @@ class MotorBridgeNode(Node):
         self._last_report: dict[str, float] = {}
         self._last_bad: dict[str, int] | None = None
         self._state_pub = make_publisher(self, "joint_states")
+        self._state_encoder = wire.joint_state_encoder(self.mmap.joint_names, ("position", "velocity", "effort"))
         make_subscription(self, "joint_targets", self._on_targets)
         for what in ("enable", "damp", "disable", "zero"):
             name = f"bridge/{what}"
@@ -103,14 +104,11 @@ class MotorBridgeNode(Node):
             state = self.core.joint_state()
         if state is None:
             return
-        q, dq, tau = state
-        msg = JointState(name=list(self.mmap.joint_names), position=q.tolist(), velocity=dq.tolist(),
-                         effort=tau.tolist())
         if not self.context.ok():  # shutting down: close() damps the motors on this thread, no more messages
             return
-        msg.header.stamp = self.get_clock().now().to_msg()
+        stamp = self.get_clock().now().to_msg()
         try:
-            self._state_pub.publish(msg)
+            self._state_pub.publish(self._state_encoder.encode(stamp.sec, stamp.nanosec, *state))
         except RCLError:  # the context went away between the check and the publish
             pass
 

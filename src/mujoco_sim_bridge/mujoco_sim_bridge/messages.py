@@ -9,10 +9,9 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Pose, PoseArray, Quaternion
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float32MultiArray, Float64MultiArray, MultiArrayDimension
 
-from humanoid_common import contract, ros_io
+from humanoid_common import contract, wire
 from mujoco_sim_bridge.simulator import GroundTruth, ImuSample, JointSample
 from mujoco_sim_bridge.terrain import Terrain
 
@@ -28,29 +27,24 @@ def ros_quat(wxyz: np.ndarray) -> Quaternion:
     return Quaternion(w=float(wxyz[0]), x=float(wxyz[1]), y=float(wxyz[2]), z=float(wxyz[3]))
 
 
-def joint_state_msg(
-    sample: JointSample, names: Sequence[str], stamp: Time, out: JointState | None = None
-) -> JointState:
-    """JointState in joint order; pass `out` to refill a message (saves its construction at 1 kHz)."""
-    msg = out if out is not None else JointState(name=list(names))
-    msg.header.stamp = stamp
-    msg.position = ros_io.float64_sequence(sample.position)
-    msg.velocity = ros_io.float64_sequence(sample.velocity)
-    msg.effort = ros_io.float64_sequence(sample.effort)
-    return msg
+class SensorEncoders:
+    """The simulator's two sensor messages (500 Hz each), encoded straight to CDR bytes
+    (humanoid_common.wire: no rclpy conversion); stamps are ROS Time messages."""
 
+    def __init__(self, names: Sequence[str]) -> None:
+        self._joints = wire.joint_state_encoder(names, ("position", "velocity", "effort"))
+        imu = wire.message("sensor_msgs/msg/Imu")
+        imu.header.frame_id = contract.FRAME_IMU
+        self._imu = wire.FixedEncoder(imu, (*wire.STAMP, "orientation", "angular_velocity", "linear_acceleration"))
 
-def imu_msg(sample: ImuSample, stamp: Time, out: Imu | None = None) -> Imu:
-    """Imu in frame imu_link; pass `out` to refill a message."""
-    msg = out if out is not None else Imu()
-    msg.header.stamp = stamp
-    msg.header.frame_id = contract.FRAME_IMU
-    q, av, la = sample.orientation.tolist(), sample.angular_velocity.tolist(), sample.linear_acceleration.tolist()
-    o = msg.orientation
-    o.w, o.x, o.y, o.z = q
-    msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = av
-    msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = la
-    return msg
+    def joint_state(self, sample: JointSample, stamp: Time) -> bytes:
+        """JointState in joint order."""
+        return self._joints.encode(stamp.sec, stamp.nanosec, sample.position, sample.velocity, sample.effort)
+
+    def imu(self, sample: ImuSample, stamp: Time) -> bytes:
+        """Imu in frame imu_link (orientation MuJoCo w, x, y, z -> ROS x, y, z, w)."""
+        return self._imu.encode(stamp.sec, stamp.nanosec, sample.orientation[[1, 2, 3, 0]],
+                                sample.angular_velocity, sample.linear_acceleration)
 
 
 def clock_msg(stamp: Time) -> Clock:

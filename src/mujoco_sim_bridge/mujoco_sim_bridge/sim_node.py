@@ -45,7 +45,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from sensor_msgs.msg import Imu, JointState
+from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from humanoid_common import contract, ros_io
@@ -105,9 +105,8 @@ class SimBridgeNode(Node):
         self._next_record = 0.0
         self._recorded: list[tuple[float, np.ndarray]] = []
         self._viewer: Any = None
-        # refilled at every publish: constructing messages costs more than a physics step
-        self._joint_msg = JointState(name=list(self.robot.joint_names))
-        self._imu_msg = Imu()
+        # encoded to bytes: rclpy's conversion of a message costs more than a physics step
+        self._sensor_encoders = messages.SensorEncoders(self.robot.joint_names)
 
         if self._hil is None and self.cfg.timing_mode == "realtime":
             self._target_reader = SampleReader(self, "joint_targets")  # taken by the physics thread
@@ -322,11 +321,8 @@ class SimBridgeNode(Node):
             # driver does (the estimator checks imu against joint_states stamps)
             stamp = self._wall_stamp()
         if "joint_states" in self._pubs:  # not with can_emulator: motor_bridge publishes them
-            joints = self.sim.joint_state()
-            self._pubs["joint_states"].publish(
-                messages.joint_state_msg(joints, self.robot.joint_names, stamp, self._joint_msg)
-            )
-        self._pubs["imu/data"].publish(messages.imu_msg(self.sim.imu(), stamp, self._imu_msg))
+            self._pubs["joint_states"].publish(self._sensor_encoders.joint_state(self.sim.joint_state(), stamp))
+        self._pubs["imu/data"].publish(self._sensor_encoders.imu(self.sim.imu(), stamp))
         if t + 1e-9 >= self._next_gt and self._ground_truth_wanted():
             self._next_gt = t + 1.0 / self.cfg.ground_truth_rate
             gt = self.sim.ground_truth()

@@ -32,11 +32,9 @@ from typing import Any, NoReturn
 import numpy as np
 import torch
 from geometry_msgs.msg import Twist
-from rclpy.time import Time
-from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from humanoid_common import ros_io
+from humanoid_common import ros_io, wire
 from humanoid_common.control_path import ControlPathNode, SampleReader, TriggerLoop, locked
 from humanoid_common.robot import load_robot_config
 from rl_locomotion_policy import messages
@@ -109,6 +107,7 @@ class PolicyNode(ControlPathNode):
         self._rejected = 0
         self._last_warn = 0.0
         self.pub_targets = ros_io.make_publisher(self, "joint_targets")
+        self._targets_encoder = wire.joint_state_encoder(self.robot.joint_names, ("position",))
         self.pub_gated_cmd = self.create_publisher(Twist, "policy/cmd_vel", ros_io.writer_qos("cmd_vel"))
         self._readers = {topic: SampleReader(self, topic) for topic in INPUTS}
         ros_io.make_subscription(self, "cmd_vel", locked(self.lock, self._on_cmd_vel))
@@ -267,11 +266,10 @@ class PolicyNode(ControlPathNode):
             self.get_logger().info(f"{self.runtime.mode.value}: waiting for {', '.join(decision.waiting_for)}",
                                    throttle_duration_sec=1.0)
         if decision.q_des is not None:
-            msg = JointState(name=list(self.robot.joint_names), position=[float(v) for v in decision.q_des])
-            # the control period's sensor instant (gait_phase <- odom <- IMU sample): the bridge
-            # sees the whole loop's latency, and lockstep paces physics by it
-            msg.header.stamp = Time(nanoseconds=round(self.inputs.received["gait_phase"] * 1e9)).to_msg()
-            self.pub_targets.publish(msg)
+            # stamped with the control period's sensor instant (gait_phase <- odom <- IMU
+            # sample): the bridge sees the whole loop's latency, and lockstep paces physics by it
+            stamp = wire.stamp_fields(self.inputs.received["gait_phase"])
+            self.pub_targets.publish(self._targets_encoder.encode(*stamp, decision.q_des))
 
     def _with_source(self, reason: str) -> str:
         topics = {name: reader.subscription.topic_name for name, reader in self._readers.items()}

@@ -42,19 +42,15 @@ from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Pose, PoseArray
-from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
-from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from humanoid_common import contract
+from humanoid_common import contract, wire
 from humanoid_common.control_path import ControlPathNode, SampleReader, TriggerLoop, locked
 from humanoid_common.geometry import quat_to_matrix
 from humanoid_common.robot import load_robot_config
 from humanoid_common.ros_io import (
     Diagnostics,
-    float64_sequence,
     joint_vector,
     make_publisher,
     run_node,
@@ -113,14 +109,6 @@ JOINT_HISTORY = 20  # joint samples kept to pair each IMU sample with its time's
 GAIT_HISTORY = 10  # gait_phase messages kept (100 Hz planner: 0.1 s)
 
 
-def yaw_pose(position: np.ndarray, heading: float) -> Pose:
-    """Pose at position (3,) m with only a yaw rotation (rad)."""
-    pose = Pose()
-    pose.position.x, pose.position.y, pose.position.z = (float(v) for v in position)
-    pose.orientation.z, pose.orientation.w = math.sin(0.5 * heading), math.cos(0.5 * heading)
-    return pose
-
-
 def imu_vectors(msg: Any) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
     """(quaternion wxyz, gyro, accelerometer) of a sensor_msgs/Imu."""
     o, g, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
@@ -135,36 +123,37 @@ def imu_covariance(values: Any, default: float) -> np.ndarray:
     return cov
 
 
-def odometry(est: Estimate, stamp: Any, orientation_cov: np.ndarray, gyro_cov_body: np.ndarray) -> Odometry:
-    """nav_msgs/Odometry of an estimate; the twist is in the odom frame (see module doc)."""
-    msg = Odometry()
-    msg.header.stamp = stamp
-    msg.header.frame_id = contract.FRAME_ODOM
-    msg.child_frame_id = contract.FRAME_BASE
-    p, (w, x, y, z) = est.position.tolist(), est.orientation.tolist()
-    msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = p
-    o = msg.pose.pose.orientation
-    o.x, o.y, o.z, o.w = x, y, z, w
-    pose_cov = np.zeros((6, 6))
-    pose_cov[:3, :3], pose_cov[3:, 3:] = est.position_cov, orientation_cov
-    msg.pose.covariance = pose_cov.ravel().tolist()
-    v, omega = est.velocity.tolist(), est.angular_velocity_world.tolist()
-    msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.linear.z = v
-    msg.twist.twist.angular.x, msg.twist.twist.angular.y, msg.twist.twist.angular.z = omega
-    rot = quat_to_matrix(est.orientation)
-    twist_cov = np.zeros((6, 6))
-    twist_cov[:3, :3], twist_cov[3:, 3:] = est.velocity_cov, rot @ gyro_cov_body @ rot.T  # body -> odom axes
-    msg.twist.covariance = twist_cov.ravel().tolist()
-    return msg
+class EstimateEncoders:
+    """odom, feet and estimator/joint_states of one estimate, encoded straight to CDR bytes
+    (humanoid_common.wire: no rclpy conversion on the control path)."""
 
+    def __init__(self, joint_names: tuple[str, ...]) -> None:
+        odom = wire.message("nav_msgs/msg/Odometry", child_frame_id=contract.FRAME_BASE)
+        odom.header.frame_id = contract.FRAME_ODOM
+        self._odom = wire.FixedEncoder(odom, (*wire.STAMP, "pose.pose", "pose.covariance", "twist.twist",
+                                              "twist.covariance"))
+        self._feet = wire.pose_array_encoder(2, contract.FRAME_ODOM)
+        self._joints = wire.joint_state_encoder(joint_names, ("position", "velocity"))
 
-def feet_poses(est: Estimate, stamp: Any) -> PoseArray:
-    """geometry_msgs/PoseArray [right, left] in odom."""
-    msg = PoseArray()
-    msg.header.stamp = stamp
-    msg.header.frame_id = contract.FRAME_ODOM
-    msg.poses = [yaw_pose(est.soles_position[k], float(est.feet_heading[k])) for k in range(2)]
-    return msg
+    def odometry(self, est: Estimate, stamp: Any, orientation_cov: np.ndarray, gyro_cov_body: np.ndarray) -> bytes:
+        """nav_msgs/Odometry of an estimate; the twist is in the odom frame (see module doc)."""
+        w, x, y, z = est.orientation
+        pose_cov = np.zeros((6, 6))
+        pose_cov[:3, :3], pose_cov[3:, 3:] = est.position_cov, orientation_cov
+        rot = quat_to_matrix(est.orientation)
+        twist_cov = np.zeros((6, 6))
+        twist_cov[:3, :3], twist_cov[3:, 3:] = est.velocity_cov, rot @ gyro_cov_body @ rot.T  # body -> odom axes
+        return self._odom.encode(stamp.sec, stamp.nanosec, (*est.position, x, y, z, w), pose_cov.ravel(),
+                                 np.concatenate((est.velocity, est.angular_velocity_world)), twist_cov.ravel())
+
+    def feet(self, est: Estimate, stamp: Any) -> bytes:
+        """geometry_msgs/PoseArray [right, left] in odom."""
+        return self._feet.encode(stamp.sec, stamp.nanosec,
+                                 *(wire.yaw_pose(est.soles_position[k], float(est.feet_heading[k])) for k in range(2)))
+
+    def joints(self, stamp: Any, q: np.ndarray, qd: np.ndarray) -> bytes:
+        """The joint sample fused into the estimate (estimator/joint_states)."""
+        return self._joints.encode(stamp.sec, stamp.nanosec, q, qd)
 
 
 class StateEstimatorNode(ControlPathNode):
@@ -206,7 +195,7 @@ class StateEstimatorNode(ControlPathNode):
         self._odom_pub = make_publisher(self, "odom")
         self._feet_pub = make_publisher(self, "feet")
         self._joints_pub = make_publisher(self, "estimator/joint_states")
-        self._joints_msg = JointState(name=list(robot.joint_names))  # refilled at each publish
+        self._encoders = EstimateEncoders(robot.joint_names)
         self._summary_pub = make_publisher(self, "diagnostics")
         self._diag = Diagnostics(self, "estimator")
         self._next_publish: float | None = None  # s, IMU stamp from which the next odom is due
@@ -429,14 +418,12 @@ class StateEstimatorNode(ControlPathNode):
         self._set_state("running", "ok", "estimating" if was == "waiting" else f"estimating again after {was}")
         self._last = est
         # odom last: the planner wakes on it and takes the feet of the same stamp
-        self._feet_pub.publish(feet_poses(est, msg.header.stamp))
-        self._joints_msg.header.stamp = msg.header.stamp
-        self._joints_msg.position, self._joints_msg.velocity = float64_sequence(q), float64_sequence(qd)
-        self._joints_pub.publish(self._joints_msg)
-        self._odom_pub.publish(odometry(est, msg.header.stamp,
-                                        imu_covariance(msg.orientation_covariance, self._p["orientation_variance"]),
-                                        imu_covariance(msg.angular_velocity_covariance,
-                                                       self._p["angular_velocity_variance"])))
+        stamp = msg.header.stamp
+        self._feet_pub.publish(self._encoders.feet(est, stamp))
+        self._joints_pub.publish(self._encoders.joints(stamp, q, qd))
+        self._odom_pub.publish(self._encoders.odometry(
+            est, stamp, imu_covariance(msg.orientation_covariance, self._p["orientation_variance"]),
+            imu_covariance(msg.angular_velocity_covariance, self._p["angular_velocity_variance"])))
 
     def _publish_due(self, stamp: float) -> bool:
         """Is this sample the first at or after the next multiple of the publish period?"""
