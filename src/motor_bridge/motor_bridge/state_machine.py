@@ -105,17 +105,20 @@ class MotorReadings:
 
 @dataclass
 class MotorHealth:
-    """Per motor: what the health checks remember between replies."""
+    """Per motor: what the health checks remember between replies (Python lists: the
+    checks run for every reply, 5000 a second, where numpy's per-element access costs more
+    than the check)."""
 
-    temperature: np.ndarray  # deg C, NaN until an 8-byte reply
-    commands: np.ndarray  # frames sent to the motor (int)
-    replies: np.ndarray  # replies from it (int)
+    temperature: list[float]  # deg C, NaN until an 8-byte reply
+    commands: int  # command cycles sent (one frame to every motor each)
+    replies: list[int]  # replies from each motor
     last_pv: list[tuple[float, float] | None]  # the previous reply's (position, velocity), protocol units
-    frozen_since: np.ndarray  # s, since when the encoder is unchanged under torque; NaN while it moves
+    frozen_since: list[float]  # s, since when the encoder is unchanged under torque; NaN while it moves
+    loaded: list[float]  # N m: the torque from which an unchanged encoder counts as frozen
 
     @classmethod
-    def empty(cls, n: int) -> MotorHealth:
-        return cls(np.full(n, np.nan), np.zeros(n, int), np.zeros(n, int), [None] * n, np.full(n, np.nan))
+    def empty(cls, n: int, loaded: list[float]) -> MotorHealth:
+        return cls([math.nan] * n, 0, [0] * n, [None] * n, [math.nan] * n, loaded)
 
 
 @dataclass
@@ -138,7 +141,6 @@ class BridgeCore:
         self.settings = settings
         self.state = State.DISABLED
         self.readings = MotorReadings.empty(len(mmap.motors))
-        self.health = MotorHealth.empty(len(mmap.motors))
         self.counters = Counters()
         self.events: list[Event] = []
         self._index = mmap.motor_index()
@@ -147,6 +149,8 @@ class BridgeCore:
         self._kp = mmap.vector("kp")
         self._kd = mmap.vector("kd")
         self._limit = mmap.vector("torque_limit")
+        self.health = MotorHealth.empty(len(mmap.motors), [settings.frozen_encoder_torque_share * float(limit)
+                                                            for limit in self._limit])
         self._inv_kp = np.divide(1.0, self._kp, out=np.zeros_like(self._kp), where=self._kp > 0.0)
         self._no_kp_pad = np.where(self._kp > 0.0, 0.0, np.inf)
         self._specials: list[bytes] = []  # special frames to send to every motor next cycle
@@ -218,9 +222,9 @@ class BridgeCore:
         encoder, more replies than commands."""
         joint, health, settings = self.mmap.motors[i].joint, self.health, self.settings
         health.replies[i] += 1
-        if health.replies[i] > health.commands[i]:
+        if health.replies[i] > health.commands:
             self.counters.add("excess_replies")
-            self._distrust(now, "excess_replies", f"{joint}: {health.replies[i]} replies to {health.commands[i]} "
+            self._distrust(now, "excess_replies", f"{joint}: {health.replies[i]} replies to {health.commands} "
                                                   "commands (another sender answers for it)")
         if reply.error_code:
             self._fault_if_commanded(now, f"{joint} reports error code {reply.error_code}")
@@ -239,11 +243,9 @@ class BridgeCore:
         """An encoder is frozen when its position and velocity replies stay bit for bit the
         same under torque: a held joint still jitters by a count or two, a loaded motor
         that truly stands still reads a constant position only at low torque."""
-        health = self.health
-        unchanged = health.last_pv[i] == (reply.p, reply.v)
-        health.last_pv[i] = (reply.p, reply.v)
-        loaded = abs(reply.t) >= self.settings.frozen_encoder_torque_share * self._limit[i]
-        if not (unchanged and loaded and self.state in (State.ENABLING, State.ACTIVE)):
+        health, pv = self.health, (reply.p, reply.v)
+        unchanged, health.last_pv[i] = health.last_pv[i] == pv, pv
+        if not (unchanged and abs(reply.t) >= health.loaded[i] and self.state in (State.ENABLING, State.ACTIVE)):
             health.frozen_since[i] = math.nan
             return
         if math.isnan(health.frozen_since[i]):
