@@ -64,14 +64,14 @@ nodes:
     package: lip_footstep_planner
     executable: footstep_planner
     params: [lip_footstep_planner.yaml]
-    parameters: {trigger: odom}
+    parameters: {trigger: odom, max_stamp_lead: 0.1}  # lockstep: odom may come before its /clock
     remaps: {cmd_vel: policy/cmd_vel}
     ground_truth_remaps: {odom: ground_truth/odom, feet: ground_truth/feet}
   - name: policy
     package: rl_locomotion_policy
     executable: policy
     params: [rl_locomotion_policy.yaml]
-    parameters: {autostart: none, trigger: gait_phase, confirm_ticks: 1}  # lockstep: nothing to settle
+    parameters: {autostart: none, trigger: gait_phase, confirm_ticks: 1, max_stamp_lead: 0.1}  # lockstep: nothing to settle
     # the estimator's joint sample of each odom (100 Hz) rather than every 500 Hz sample
     remaps: {joint_states: estimator/joint_states}
     ground_truth_remaps: {odom: ground_truth/odom, feet: ground_truth/feet, joint_states: joint_states}

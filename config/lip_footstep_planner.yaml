@@ -39,6 +39,7 @@
     max_terrain_shift: 0.4       # m, farthest a target moves to the nearest flat cell
     # inputs and run mode
     odom_timeout: 0.2            # s: older odom or feet stops the desired steps
+    max_stamp_lead: 0.02         # s: odom or feet stamped further ahead of the clock is refused
     trigger: odom                # odom (once per odom message: the chain, in real time and lockstep) | timer (rate Hz)
     rate: 100.0                  # Hz
     frame_id: odom               # frame of odom, feet and everything published

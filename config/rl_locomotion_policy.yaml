@@ -10,6 +10,8 @@
     trigger: "gait_phase"
     # inputs older than this trip the policy to damping once targets flow
     max_input_age: 0.05
+    # an input stamped further ahead of the node clock is refused (the last valid one kept)
+    max_stamp_lead: 0.02
     # ticks in a row with every input fresh before the first targets (which release the
     # harness): 0.5 s for the chain to settle after start-up. Lockstep needs 1 (graph_demo.yaml).
     confirm_ticks: 50

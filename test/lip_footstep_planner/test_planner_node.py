@@ -11,6 +11,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Pose, PoseArray, Twist
 from nav_msgs.msg import Odometry
+from rclpy.time import Time
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension
 
 from humanoid_common import contract
@@ -268,3 +269,22 @@ def test_an_oversized_height_map_is_refused_before_any_work(start_node: Any, har
     assert "max_height_map_cells is 1000" in node.log()
     harness.wait_for("gait_phase", count=3)  # it plans on, on flat ground
     assert not harness.diagnostics_with("height map received")
+
+
+def test_an_odom_stamped_ahead_of_the_clock_is_refused_and_never_planned_at(start_node: Any,
+                                                                              harness: Harness) -> None:
+    start_node("lip_footstep_planner", "footstep_planner", ros_args=["-p", "trigger:=odom"])
+    harness.connect()
+    harness.wait_for("gait_phase", count=3)
+    clock = harness.probe.node.get_clock()
+    future = Odometry()
+    future.header.stamp = Time(nanoseconds=clock.now().nanoseconds + 300_000_000).to_msg()  # 0.3 s ahead
+    future.header.frame_id, future.child_frame_id = contract.FRAME_ODOM, contract.FRAME_BASE
+    future.pose.pose.position.z, future.pose.pose.orientation.w = 0.62, 1.0
+    harness.pubs["odom"].publish(future)
+    harness.probe.spin_until(lambda: bool(harness.diagnostics_with("odom rejected: stamped")), 5.0,
+                             "the refusal on diagnostics")
+    harness.wait_for("gait_phase", count=3)  # the true odometry goes on
+    latest = clock.now().nanoseconds * 1e-9
+    stamps = [contract.decode_gait_phase(m.data)["stamp"] for n, m in harness.received if n == "gait_phase"]
+    assert max(stamps) <= latest, "a tick was planned at the future odom's stamp"

@@ -78,3 +78,48 @@ def test_a_gait_phase_of_another_step_duration_is_refused() -> None:
     assert gait_phase_sample(message(t_s), t_s) == (10.0, 0.25)
     with pytest.raises(ValueError, match=r"step duration 0\.4 s, the robot's T_s is"):
         gait_phase_sample(message(0.4), t_s)
+
+
+@pytest.mark.ros
+def test_an_input_stamped_ahead_of_the_clock_is_refused_and_the_last_valid_kept(domain_id: int) -> None:
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from rclpy.context import Context
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+
+    from humanoid_common.ros_io import make_publisher
+    from rl_locomotion_policy.policy_node import PolicyNode
+
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    node = PolicyNode(context=context, parameter_overrides=[Parameter("autostart", value="none")])
+    node.close()  # no control thread: this test refreshes the input itself
+    helper = Node("future_odom", context=context)
+    pub = make_publisher(helper, "odom")
+    try:
+        end = time.monotonic() + 10.0
+        while helper.count_subscribers("odom") < 1 and time.monotonic() < end:
+            time.sleep(0.01)
+
+        def publish_and_refresh(lead: float) -> float:
+            msg = Odometry()
+            msg.pose.pose.orientation.w = 1.0
+            stamp = node._now() + lead
+            msg.header.stamp.sec, msg.header.stamp.nanosec = int(stamp), int((stamp % 1.0) * 1e9)
+            pub.publish(msg)
+            end = time.monotonic() + 5.0
+            while node._readers["odom"].wait(0.05) is False and time.monotonic() < end:
+                pass
+            node._refresh("odom")
+            return stamp
+
+        now_stamp = publish_and_refresh(0.0)
+        assert node.inputs.received["odom"] == pytest.approx(now_stamp, abs=1e-6)
+        publish_and_refresh(0.3)  # 0.3 s ahead: refused
+        assert node.inputs.received["odom"] == pytest.approx(now_stamp, abs=1e-6)
+        assert node._rejected == 1
+    finally:
+        helper.destroy_node()
+        node.destroy_node()
+        rclpy.shutdown(context=context)

@@ -56,7 +56,7 @@ PARAMETERS: dict[str, Any] = {
     "cmd_timeout": 0.5, "cmd_deceleration": 4.0, "odom_timeout": 0.2, "trigger": "timer", "rate": 100.0,
     "frame_id": contract.FRAME_ODOM, "com_offset": [0.0136, 0.0016, -0.0303],
     "use_height_map": True, "foot_radius": 0.08, "max_height_difference": 0.05, "max_terrain_shift": 0.4,
-    "max_height_map_cells": 1_000_000,
+    "max_height_map_cells": 1_000_000, "max_stamp_lead": 0.02,
     **speed_feedback.PARAMETERS,
 }
 
@@ -83,6 +83,8 @@ class PlannerNode(ControlPathNode):
                                                    p["cmd_deceleration"]))
         self.com_offset = np.array(p["com_offset"], dtype=float)
         self.odom_timeout: float = p["odom_timeout"]
+        self.max_stamp_lead: float = p["max_stamp_lead"]  # s: odom and feet stamped later are refused
+        self.refused_ahead: dict[str, int] = {}
         self.planner: FootstepPlanner | None = None
         self.terrain: Terrain | None = None
         self.base: ros_convert.BaseState | None = None
@@ -135,6 +137,8 @@ class PlannerNode(ControlPathNode):
             raise ValueError(f"com_offset must be 3 finite numbers (base frame, m), got {p['com_offset']}")
         if not p["frame_id"]:
             raise ValueError("frame_id must not be empty")
+        if not (np.isfinite(p["max_stamp_lead"]) and p["max_stamp_lead"] > 0.0):
+            raise ValueError(f"parameter max_stamp_lead must be positive, got {p['max_stamp_lead']}")
 
     # --- inputs ----------------------------------------------------------------------------
     def now(self) -> float:
@@ -155,8 +159,23 @@ class PlannerNode(ControlPathNode):
             self._warn(f"cmd_vel {reason.split()[0]}", f"cmd_vel rejected: {reason}")  # throttled per kind
 
     def _on_odom(self, msg: Odometry) -> None:
-        """Control thread: one odom message, one tick at its stamp (feet of it were sent first)."""
-        self.tick(stamp_to_sec(msg.header.stamp))
+        """Control thread: one odom message, one tick at its stamp (feet of it were sent first);
+        an odom stamped ahead of the clock is refused (never planned at, never converted)."""
+        stamp = stamp_to_sec(msg.header.stamp)
+        if self._ahead("odom", stamp):
+            self._converted["odom"] = msg
+            return
+        self.tick(stamp)
+
+    def _ahead(self, name: str, stamp: float) -> bool:
+        """Is a sample stamped more than max_stamp_lead ahead of the node clock? (warned)"""
+        lead = stamp - self.now()
+        if lead <= self.max_stamp_lead:
+            return False
+        self.refused_ahead[name] = self.refused_ahead.get(name, 0) + 1
+        self._warn(f"{name} ahead", f"{name} rejected: stamped {lead:.3f} s ahead of the clock "
+                                    f"(max_stamp_lead {self.max_stamp_lead:g} s; {self.refused_ahead[name]} so far)")
+        return True
 
     def _refresh_inputs(self) -> None:
         """Convert the newest odom and feet once each; a rejected one keeps the last valid."""
@@ -165,6 +184,8 @@ class PlannerNode(ControlPathNode):
             if msg is None or msg is self._converted.get(name):
                 continue
             self._converted[name] = msg
+            if self._ahead(name, stamp_to_sec(msg.header.stamp)):
+                continue
             try:
                 if name == "odom":
                     self.base = ros_convert.base_state(msg, self.com_offset, self.frame_id)

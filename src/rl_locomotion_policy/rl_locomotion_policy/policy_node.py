@@ -88,6 +88,7 @@ class PolicyNode(ControlPathNode):
         self.declare_parameter("autostart", "none")  # none | stand | walk
         self.declare_parameter("trigger", "timer")  # timer (100 Hz) | gait_phase (the chain)
         self.declare_parameter("max_input_age", 0.05)
+        self.declare_parameter("max_stamp_lead", 0.02)  # s: inputs stamped further ahead of the clock are refused
         self.declare_parameter("confirm_ticks", 50)  # 0.5 s of fresh inputs before the first targets
         self.declare_parameter("cmd_timeout", 0.5)
         self.declare_parameter("max_speed", 2.0)
@@ -156,7 +157,7 @@ class PolicyNode(ControlPathNode):
             problems.append("autostart must be none, stand or walk")
         if self.get_parameter("trigger").value not in ("timer", "gait_phase"):
             problems.append("trigger must be timer or gait_phase")
-        for name in ("max_input_age", "cmd_timeout", "max_speed", "confirm_ticks"):
+        for name in ("max_input_age", "max_stamp_lead", "cmd_timeout", "max_speed", "confirm_ticks"):
             if not float(self.get_parameter(name).value) > 0.0:
                 problems.append(f"{name} must be positive")
         if problems:
@@ -212,6 +213,10 @@ class PolicyNode(ControlPathNode):
             value, stamp = self._convert(topic, msg)
         except (ValueError, KeyError, IndexError) as err:
             self._warn(f"rejected {topic}: {err}")
+            return
+        lead, limit = stamp - self._now(), float(self.get_parameter("max_stamp_lead").value)
+        if lead > limit:  # a future sample would pass every age check: refused, the last valid kept
+            self._warn(f"rejected {topic}: stamped {lead:.3f} s ahead of the clock (max_stamp_lead {limit:g} s)")
             return
         self._latest[topic] = value
         self.inputs.received[topic] = stamp
