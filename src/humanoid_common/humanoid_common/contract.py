@@ -28,7 +28,9 @@ QOS_COMMAND = "command"  # reliable, keep last 1: commands and targets
 # that missed a sample gets it resent instead of its successor (with keep-last 1 a resend was
 # already replaced by the next sample: a recorder beside a busy process lost gait_phase
 # messages). It adds no latency: samples go out as they are written. Readers choose their
-# own depth: 1 on the control path (the newest wins), deep in recorders and probes.
+# own depth and reliability: the control path keeps 1 and reads best effort (the newest
+# wins, and no acknack round trip per sample: control_path.SampleReader); recorders and
+# probes read reliable and deep, so a recorder that keeps up loses nothing.
 RELIABLE_WRITER_DEPTH = 10
 QOS_LATCHED = "latched"  # reliable, transient local: maps, model facts
 QOS_EVENTS = "events"  # reliable, keep last 50: diagnostics
