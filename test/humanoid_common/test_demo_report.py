@@ -1,4 +1,4 @@
-"""The demo report's estimator-against-ground-truth figures (issue 5 item 4b) on made-up traces."""
+"""The demo report: estimator-against-ground-truth figures on made-up traces, the recording gaps."""
 
 from __future__ import annotations
 
@@ -38,3 +38,19 @@ def test_pairing_keeps_only_common_stamps() -> None:
     e, g = paired_by_stamp(est, gt)
     np.testing.assert_allclose(e[:, 0], [0.01, 0.02])
     np.testing.assert_allclose(g[:, 0], [0.01, 0.02])
+
+
+def test_the_report_lists_the_topics_the_recording_lost(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from humanoid_common.demo_report import gap_report
+
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    assert "not finalised" in gap_report(bag)[0]
+    lines = ["/joint_targets: 1600 received, 0 missing by their stamps (period 10.0 ms, largest interval 10.4 ms)",
+             "/odom: 1597 received, 3 missing by their stamps (period 10.0 ms, largest interval 40.1 ms)",
+             "/sim/push: 1 received, too few to judge gaps"]
+    gaps = "\n".join(lines).replace("\n", "\n      ")
+    (bag / "metadata.yaml").write_text(f"rosbag2_bagfile_information:\n  custom_data:\n    gaps: |-\n      {gaps}\n")
+    assert gap_report(bag) == [f"- {lines[1]}"]
+    (bag / "metadata.yaml").write_text(f"rosbag2_bagfile_information:\n  custom_data:\n    gaps: '{lines[0]}'\n")
+    assert gap_report(bag) == ["None: every message of the 1 stamped topics is in the bag, by their stamps."]

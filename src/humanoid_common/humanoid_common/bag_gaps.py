@@ -3,16 +3,21 @@
 A topic published on a schedule (sensors, odom, targets: one message per period, each
 stamped with its instant) shows a lost message as a stamp interval of about two periods or
 more. The period is the median interval of what arrived; each interval longer than
-GAP_FACTOR periods counts round(interval / period) - 1 messages missing. Topics without a
-header (gait_phase carries its stamp in its data) are not judged.
+GAP_FACTOR periods counts round(interval / period) - 1 messages missing. The stamp is the
+header's, or for the contract's gait_phase (no header) its `stamp` field; other topics
+without a header (cmd_vel) are not judged.
 """
 
 from __future__ import annotations
 
+import re
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from humanoid_common import contract, wire
 
 GAP_FACTOR = 1.5  # an interval longer than this many periods holds a lost message
 _STAMP = struct.Struct("<iI")  # builtin_interfaces/Time: int32 sec, uint32 nanosec
@@ -27,6 +32,28 @@ def header_stamp_ns(cdr: bytes | memoryview) -> int | None:
         return None
     sec, nanosec = _STAMP.unpack_from(cdr, 4)
     return sec * 1_000_000_000 + nanosec
+
+
+def gait_phase_stamp_ns(cdr: bytes | memoryview) -> int | None:
+    """The stamp (ns) of a std_msgs/Float64MultiArray laid out as the contract's gait
+    phase (its `stamp` field, s); None for any other array or bytes that are not one."""
+    try:
+        msg = wire.decode(cdr, "std_msgs/msg/Float64MultiArray")
+    except wire.MalformedMessageError:
+        return None
+    if not msg.layout.dim or msg.layout.dim[0].label != contract.GAIT_PHASE_LABEL or len(msg.data) < 1:
+        return None
+    stamp = float(msg.data[contract.GAIT_PHASE_FIELDS.index("stamp")])
+    return round(stamp * 1e9) if np.isfinite(stamp) else None
+
+
+def stamp_reader(msgtype: str, header_first: bool) -> Callable[[bytes | memoryview], int | None] | None:
+    """How to read the stamp of a topic's messages (header first, or a gait phase), or None."""
+    if header_first:
+        return header_stamp_ns
+    if msgtype == "std_msgs/msg/Float64MultiArray":
+        return gait_phase_stamp_ns
+    return None
 
 
 @dataclass
@@ -63,3 +90,19 @@ class GapSummary:
             return f"{topic}: {self.received} received, too few to judge gaps"
         return (f"{topic}: {self.received} received, {self.missing} missing by their stamps "
                 f"(period {1e3 * self.period:.1f} ms, largest interval {1e3 * self.largest_gap:.1f} ms)")
+
+
+def recorded_gap_lines(metadata_yaml: str) -> list[str]:
+    """The per-topic gap lines bag_record wrote into a bag's metadata.yaml (custom_data
+    'gaps'); [] when it has none."""
+    import yaml
+
+    info = (yaml.safe_load(metadata_yaml) or {}).get("rosbag2_bagfile_information", {})
+    text = (info.get("custom_data") or {}).get("gaps", "")
+    return [line for line in str(text).splitlines() if line.strip()]
+
+
+def missing_of(line: str) -> int:
+    """The missing count of one gap line (0 for a topic too short to judge)."""
+    found = re.search(r", (\d+) missing by their stamps", line)
+    return int(found.group(1)) if found else 0

@@ -9,8 +9,9 @@ With no TOPIC, every topic in the graph is recorded, including ones that appear 
 Log time is the receive time on the recorder's clock: system time, or /clock when
 use_sim_time is true (as `ros2 bag record --use-sim-time`; messages before the first /clock
 are stamped 0). Ctrl-C (SIGINT) or SIGTERM stops, finalises the bag and exits 0. At the
-end, per topic whose messages carry a header, the messages received and those missing by
-their stamps (humanoid_common.bag_gaps) go to the log and to the bag's metadata.
+end, per topic whose messages carry a stamp, the messages received and those missing by
+their stamps (humanoid_common.bag_gaps: header stamps, and gait_phase's stamp field) go to
+the log and to the bag's metadata.
 Exit status 2: bad arguments or an output that cannot be created.
 """
 
@@ -25,7 +26,7 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-from humanoid_common.bag_gaps import GapCount, header_stamp_ns
+from humanoid_common.bag_gaps import GapCount, stamp_reader
 from humanoid_common.bag_io import DEFAULT_STORAGE, STORAGES, BagError, BagWriter
 
 DRAIN_S = 0.3  # after a stop request, keep taking already-received messages this long
@@ -91,7 +92,7 @@ class Recorder:
         # Names given relative resolve against the recorder's namespace, like rosbag2.
         self.wanted = {self.node.resolve_topic_name(t) for t in topics} if topics else None
         self._subscriptions: dict[str, object] = {}
-        self.gaps: dict[str, GapCount] = {}  # topics whose messages start with a header
+        self.gaps: dict[str, GapCount] = {}  # topics whose messages carry a stamp
         self._refused: set[str] = set()
         self._seen: set[str] = set()  # topics with a message written
         self.node.create_timer(discovery_period, self.discover)
@@ -124,15 +125,13 @@ class Recorder:
             return self._refuse(topic, f"no message definition for {msgtype}")
 
         fields = list(cls.get_fields_and_field_types().items())
-        gaps = GapCount() if fields and fields[0] == ("header", "std_msgs/Header") else None
-        if gaps is not None:
-            self.gaps[topic] = gaps
+        stamp_of = stamp_reader(msgtype, bool(fields) and fields[0] == ("header", "std_msgs/Header"))
 
         def on_message(data: bytes, topic: str = topic) -> None:
             # Receive time on the node clock (system, or /clock with use_sim_time).
             self.writer.write(topic, self.node.get_clock().now().nanoseconds, data)
-            if gaps is not None and (stamp := header_stamp_ns(data)) is not None:
-                gaps.add(stamp)
+            if stamp_of is not None and (stamp := stamp_of(data)) is not None:
+                self.gaps.setdefault(topic, GapCount()).add(stamp)  # judged once a stamp is read
             if topic not in self._seen:  # says the subscription has matched (walk_demo waits for it)
                 self._seen.add(topic)
                 print(f"{FIRST_MESSAGE} {topic}", flush=True)

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from humanoid_common.bag_gaps import missing_of, recorded_gap_lines
 from humanoid_common.demo_monitor import Recording
 
 CONTACT_FORCE = 20.0  # N: a foot carrying more than this is on the ground (robot weight ~ 250 N)
@@ -193,6 +194,21 @@ def render_video(out: Path) -> str | None:
     return video.name if result.returncode == 0 and video.exists() else None
 
 
+def gap_report(bag: Path) -> list[str]:
+    """The recording's gaps by the messages' stamps (bag_record's count in metadata.yaml):
+    the topics that lost messages, or that none did."""
+    metadata = bag / "metadata.yaml"
+    if not metadata.is_file():
+        return ["The bag was not finalised (no metadata.yaml): gaps unknown."]
+    gap_lines = recorded_gap_lines(metadata.read_text(encoding="utf-8"))
+    if not gap_lines:
+        return ["bag_record counted no stamped topics."]
+    lossy = [line for line in gap_lines if missing_of(line) > 0]
+    if not lossy:
+        return [f"None: every message of the {len(gap_lines)} stamped topics is in the bag, by their stamps."]
+    return [f"- {line}" for line in lossy]
+
+
 def write_report(out: Path, rec: Recording, summary: str, code: int, t0: float, segments: list[str],
                  video: str | None = None) -> Path:
     """report.md (and the plots) in out; returns the report's path."""
@@ -217,6 +233,7 @@ def write_report(out: Path, rec: Recording, summary: str, code: int, t0: float, 
     lines += [f"- t={t - t0:+.2f} s `{node}`: {message}" for t, node, message in rec.events[-40:]]
     if (out / "bag").exists():
         lines += ["", "The rosbag (MCAP) of every topic is in `bag/`; see docs/rosbags.md to replay it."]
+        lines += ["", "## Recording gaps", "", *gap_report(out / "bag")]
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
