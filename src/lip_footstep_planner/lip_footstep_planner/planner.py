@@ -18,8 +18,8 @@ Choices where the paper and its code release differ, or where the paper is silen
   step even on an exact LIP). The final capture point (eq. 7) always uses the remaining dT.
 - The stance foot's desired step stays the target it was sent to (the paper's p_hat of r_cs;
   the code release updates only the swing foot's step command); eq. 7 takes the measured
-  support foot. Until session 4 the stance target was overwritten with the measured foot,
-  which made r_cs blind to where the foot had landed.
+  support foot. A stance target overwritten with the measured foot would make r_cs blind
+  to where the foot landed.
 - Our additions: commands slower than min_speed (0.2 m/s, as the code release) step in
   place and keep the last heading; the swing target is kept at least min_separation and
   at most max_step_length (horizontal distance) from the stance foot; optionally

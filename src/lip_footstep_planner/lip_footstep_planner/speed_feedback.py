@@ -2,7 +2,7 @@
 
 Eq. 5 and 9 place each step for a pendulum that walks at the commanded speed, and they do
 on an exact LIP. The trained policy is no exact LIP at speed: landing on targets planned for
-1.5 m/s it walks ~1.26 m/s (docs/training.md, Session 11), where moving every target back
+1.5 m/s it walks ~1.26 m/s (docs/training.md), where moving every target back
 along the command speeds it up. So the planner may add an integral of the speed error to
 the speed it plans with (the |v_hat| of eq. 5): s_d = (|v_hat| + c) dT with
 

@@ -3,9 +3,9 @@
     python -m rl_locomotion_policy.average_checkpoints OUT.pt model_5800.pt model_5825.pt model_5850.pt
 
 Why: evaluated deterministically, consecutive checkpoints of one run alternate between a
-gait that passes most of the evaluation and one that falls into a slow gait (walk_v15,
-walk_v16, walk_v17 in docs/training.md: 3 to 8 of 9 scenarios passed 25 iterations
-apart). The weights of nearby checkpoints lie close together, and their element-wise mean
+gait that passes most of the evaluation and one that falls into a slow gait (3 to 8 of 9
+scenarios passed 25 iterations apart; history: docs/log/2026-12-14-training.md,
+docs/log/2026-12-18-training.md). The weights of nearby checkpoints lie close together, and their element-wise mean
 (the idea of stochastic weight averaging) acts as a smoothed policy. The observation
 normaliser's mean and variance are averaged too and its std recomputed from the averaged
 variance, as rsl-rl's EmpiricalNormalization keeps std = sqrt(var).

@@ -78,8 +78,8 @@ class EnvConfig:
     # the CoM the planner's eq. 2 and 7 read: "rigid_offset" = base + the CoM offset at q_ref
     # (geometry.rigid_offset_com, what the deployed planner computes from odometry, so the
     # targets are the same in training and in the graph), "whole_body" = the true CoM
-    # (until session 4; at step starts its capture point is ~1 cm behind the rigid one,
-    # which eq. 7 makes ~4 cm of target)
+    # (at step starts its capture point is ~1 cm behind the rigid one, which eq. 7 makes
+    # ~4 cm of target)
     planner_com: str = "rigid_offset"
     zero_command_fraction: float = 0.1
     # False: the planner plans each step at its start (the paper's training, Sec. III last

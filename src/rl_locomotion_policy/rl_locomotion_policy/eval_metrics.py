@@ -114,8 +114,8 @@ def touchdown_errors(
     to t (swing_step_of_touchdown), and compared with the target of f in the last plan of
     step n: the one the foot keeps as its stance target after the step (r_cs's), the same
     as any other of step n's plans when the planner plans at step starts, the newest when it
-    re-plans every tick (the graph's planner node; until session 7 this read the middle of
-    the step, which charged a re-planned swing for where the target had moved since).
+    re-plans every tick (the graph's planner node; the target in the middle of the step
+    would charge a re-planned swing for where the target moved since).
     Returns (errors (k,), touchdown xy (k, 2), desired xy (k, 2)).
     """
     errors, actual, desired = [], [], []

@@ -54,7 +54,7 @@ COMMITTED_POLICY = PACKAGE_ROOT / "policies" / "walk" / "policy.pt"
 
 @dataclass(frozen=True)
 class Thresholds:
-    """Issue 6, item 6."""
+    """The evaluation bar (docs/evaluation.md, "Thresholds and pass flags")."""
 
     survival: float = 0.95  # share of episodes that reach the end without a termination
     velocity_mae: float = 0.15  # m/s

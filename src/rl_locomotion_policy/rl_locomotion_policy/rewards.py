@@ -106,9 +106,9 @@ def contact_schedule(r: RewardInputs) -> np.ndarray:
     p_hat and p: the desired step and the position of the foot the schedule puts in stance
     (right for phi_contact >= 0, left otherwise): that foot must stand where it was sent,
     for the step duration. Both feet down gives 0, as the paper's (1_r - 1_l) says: standing
-    still in double support earns nothing. (An earlier version of ours weighted each foot by
-    its own distance; standing with both feet down then kept most of r_cs while the swing
-    foot's target was far, and walk_v1 to walk_v3 learned exactly that.)
+    still in double support earns nothing. (Weighting each foot by its own distance instead
+    would let a robot standing with both feet down keep most of r_cs while the swing foot's
+    target is far, and a policy learns to stand.)
     """
     stance = np.where(r.contact_schedule >= 0.0, 0, 1)
     rows = np.arange(len(stance))
@@ -169,7 +169,7 @@ def base_tilt(r: RewardInputs) -> np.ndarray:
 def unscheduled_touchdowns(r: RewardInputs) -> np.ndarray:
     """-(touchdowns far from the schedule in this period): our addition against toe-off
     chatter, which r_cs barely charges (a 20 ms re-touch where phi_contact is still small).
-    docs/training.md, Session 11."""
+    docs/training.md, "Formulation"."""
     if r.unscheduled_touchdown_count is None:
         return np.zeros(r.state.base_pos.shape[0])
     return -np.asarray(r.unscheduled_touchdown_count, dtype=float)

@@ -1,9 +1,9 @@
 """Left-right mirror of the observation and the action, for rsl-rl's symmetry extension.
 
-Not in the paper: our CPU-trained policies limp. Session 6 found walk_v11/v12 alternating a
-long step with a short one (the capture point 0.05-0.12 m ahead of the left foot at its
-step starts, 0-0.05 m ahead of the right foot), at every commanded speed, under a zero
-command as well, where that limp is what keeps it walking. A mirror loss (Mittal et al.,
+Not in the paper: CPU-trained policies without it limp, alternating a long step with a
+short one (the capture point 0.05-0.12 m ahead of the left foot at its step starts, 0-0.05 m
+ahead of the right foot), at every commanded speed, under a zero command as well, where
+that limp is what keeps it walking (history: docs/log/2026-12-14-training.md). A mirror loss (Mittal et al.,
 ICRA 2024; rsl_rl.extensions.Symmetry) asks the actor to act on the mirrored state as the
 mirror of its own action.
 

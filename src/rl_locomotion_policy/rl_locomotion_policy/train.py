@@ -104,7 +104,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--speed-integral-gain", type=float, default=0.0, metavar="K",
                    help="the planner's integral speed feedback gain, 1/s (lip_footstep_planner.speed_feedback; "
                         "0: off, the paper's planner; the graph's planner uses 1.0; trained with it, the policy "
-                        "leaned on it and walked slower: docs/training.md Session 12)")
+                        "leans on it and walks slower: docs/training.md)")
     p.add_argument("--mirror-loss", type=float, default=0.0,
                    help="coefficient of a left-right mirror loss on the actor (0: off; not in the paper)")
     p.add_argument("--push-mode", choices=PUSH_MODES, default=DomainRandomization.push_mode,

@@ -18,8 +18,8 @@ def ppo_runner_config(
     by default; epochs, mini-batches and the initial noise std are arguments (see
     docs/training.md for the values of the shipped run and why).
     mirror_loss > 0: rsl-rl's symmetry extension with that mirror-loss coefficient and our
-    left-right mirror (symmetry.py; not in the paper, against the limp of docs/training.md
-    "Session 6"); 0 leaves it off.
+    left-right mirror (symmetry.py; not in the paper, against the limp described there);
+    0 leaves it off.
     """
     if mirror_loss < 0.0:
         raise ValueError(f"mirror_loss must be >= 0, got {mirror_loss}")
