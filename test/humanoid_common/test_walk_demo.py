@@ -4,7 +4,7 @@ One scenario (module fixture) with an untrained smoke-exported policy: the graph
 data flows, the policy stands, the first target releases the harness, then the policy
 process is killed and the simulator must go to damping within 100 ms of simulated time.
 An untrained policy falls within about a second, so the kill comes 0.3 s after release.
-The 10 s walk (issue 7 item 7) needs the committed trained policy and is skipped without it.
+The 10 s walk needs the committed trained policy and is skipped without it.
 """
 
 from __future__ import annotations
@@ -172,7 +172,7 @@ def test_killing_the_policy_puts_the_simulator_into_damping_within_100_ms(loop_r
 @pytest.mark.skipif(not WALK_POLICY.is_file(),
                     reason="no trained walking policy committed yet (src/rl_locomotion_policy/policies/walk/policy.pt)")
 def test_ten_second_walk_with_the_committed_policy(tmp_path: Path) -> None:
-    """Issue 7 item 7: 10 s of sim time at 0.5 m/s, no fall, distance within 20 % of commanded."""
+    """10 s of sim time at 0.5 m/s, no fall, distance within 20 % of commanded."""
     from humanoid_common import walk_demo
 
     args = walk_demo.parse_args(["--out", str(tmp_path / "walk"), "--no-bag", "--segments", "1:0,10:0.5",

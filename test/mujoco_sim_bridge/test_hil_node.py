@@ -4,7 +4,7 @@ Every CAN frame goes over udp_loopback on 127.0.0.1 (private ports). The harness
 right knee is commanded 0.4 rad further bent: motor_bridge's joint_states follow and the
 simulated right sole lifts (ground_truth/feet, which only the simulator knows); when the
 targets stop the bridge damps and the leg sinks back. The closed-loop walk through the CAN
-path (issue 8 item 5) needs the trained policy and is skipped without it.
+path needs the trained policy and is skipped without it.
 """
 
 from __future__ import annotations
@@ -120,7 +120,7 @@ def _trigger(mon: DemoMonitor, service: str) -> tuple[bool, str]:
 @pytest.mark.skipif(not WALK_POLICY.is_file(),
                     reason="no trained walking policy committed yet (src/rl_locomotion_policy/policies/walk/policy.pt)")
 def test_ten_second_walk_through_the_can_path(tmp_path: Path) -> None:
-    """Issue 8 item 5: the closed-loop walk of test_walk_demo, but through motor_bridge and emulated motors.
+    """The closed-loop walk of test_walk_demo, but through motor_bridge and emulated motors.
 
     config/graph_demo.yaml with bridge can: hil_sim (sim_bridge, actuation can_emulator,
     lockstep: one bridge period of physics per command cycle of the bus, held at the

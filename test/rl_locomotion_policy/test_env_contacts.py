@@ -1,6 +1,7 @@
 """The training environment's count of unscheduled touchdowns against the evaluation's own
-contact events, on a kept policy whose toe-off chatters at 1.5 m/s (walk_v24's average,
-from before the penalty: 3.6 unscheduled touchdowns a second there)."""
+contact events, on a kept checkpoint trained without the unscheduled-touchdown penalty
+(walk_v24's average of 6600-6650), whose toe-off chatters at 1.5 m/s: 3.6 unscheduled
+touchdowns a second."""
 
 from __future__ import annotations
 

@@ -71,7 +71,7 @@ def test_contact_timing_errors_of_a_late_gait() -> None:
 @pytest.mark.parametrize("delay", [0.02, 0.021])
 def test_a_gait_exactly_at_the_timing_bound_meets_it(delay: float) -> None:
     """20 ms late on the 1 ms grid is 20 ms, not 20 ms plus float noise (which failed the
-    issue's <= 0.02 s bound); 21 ms stays above it."""
+    evaluation's <= 0.02 s timing bound); 21 ms stays above it."""
     dt = 0.001
     t = np.arange(int(20.0 / dt)) * dt
     n = np.floor((t - delay) / TS + 1e-9).astype(int)
@@ -297,7 +297,7 @@ def test_missing_policy_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[st
 
 
 @pytest.mark.skipif(not COMMITTED_POLICY.is_file(),
-                    reason=f"no committed policy at {COMMITTED_POLICY} yet (issue 6, item 5)")
+                    reason=f"no committed policy at {COMMITTED_POLICY} yet")
 def test_committed_policy_stands_and_walks() -> None:
     from rl_locomotion_policy.export import load_policy
 

@@ -1,4 +1,4 @@
-"""Issue 7 item 6: a recorded closed-loop run's imu/data, joint_states and gait_phase, replayed
+"""A recorded closed-loop run's imu/data, joint_states and gait_phase, replayed
 from its rosbag into a fresh estimator process, reproduce the odometry recorded in the run
 (after the replayed filter has converged from its initial covariance, see SETTLE_S).
 
@@ -32,11 +32,11 @@ REPLAYED = ("imu/data", "joint_states", "gait_phase")
 # it takes: the bag's first, or a later one when the replay's first messages arrive before
 # the estimator has matched the player (bag_play saw the match from its side only; seen: the
 # first 0.23 s lost). Where it starts matters: the bag starts about when the robot leaves the
-# harness, and a filter started then converges slowly. In five runs (session 13: one idle,
+# harness, and a filter started then converges slowly. In five runs on 2026-12-20 (one idle,
 # four beside two busy loops) the replays started at the bag's first sample were 1e-2 /
 # 7e-4 / 7e-5 / 3e-6 m/s off the recording 0.5 / 1 / 1.5 / 2 s later, the one started 20 ms
 # later 5e-2 / 7e-2 / 4e-3 / 2e-4 (its bag, replayed offline from its first sample, matched
-# within 6e-5); a CI run in session 12 failed at 0.067 m/s, 1 s after its replay's start.
+# within 6e-5); a CI run on 2026-12-20 failed at 0.067 m/s, 1 s after its replay's start.
 # So bag_play waits REPLAY_DELAY after the match before it plays (its --delay), and
 # the comparison starts SETTLE_S after the replayed filter's first sample.
 # After that the replay is the run: each IMU sample is filtered with the joint sample and
@@ -46,7 +46,7 @@ REPLAYED = ("imu/data", "joint_states", "gait_phase")
 # previous joint sample (0.013 m/s in one run of six, traced offline). The wait itself was
 # the next such mechanism: joint_wait (5 ms of wall time by default, for hardware latency)
 # is exceeded on a loaded machine, live or in the replay, and the IMU sample then goes with
-# the previous joint sample (a CI run in session 11 failed at 0.0224 m/s). The simulator
+# the previous joint sample (a CI run on 2026-12-19 failed at 0.0224 m/s). The simulator
 # publishes both samples of every period, so the recording and the replay here wait up to
 # JOINT_WAIT for it: the pairing is then the stamp's, however the processes are scheduled.
 # The bag's log time is the recorder's receive time on /clock, and the recorder is not in the

@@ -3,8 +3,9 @@ harness (a spring-damper on the base towards a swaying anchor), PD at q_ref.
 
 This checks the conventions against the simulator's sensors (framequat w-x-y-z,
 gyro in the IMU site frame, accelerometer = specific force) rather than against the
-generator in synthetic.py. It is not the closed-loop validation of issue 5 item 4b
-(that needs the walking policy and the simulator node).
+generator in synthetic.py. It is not the closed-loop validation against the simulator's
+ground truth while walking (that needs the walking policy and the simulator node:
+docs/estimator_closed_loop/).
 
 With Kp = 30 the line-contact feet rock heel-to-toe by up to ~2 cm while swayed, so the
 mid-foot sole point is not still in "stance": with contact_point="sole" the vertical
