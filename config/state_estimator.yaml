@@ -28,7 +28,7 @@
     # for at most this long, so the 1 kHz trust ramp is smooth rather than stepped at 100 Hz.
     gait_phase_max_extrapolation: 0.05
     # A sample stamped more than this behind the node's clock is stale and rejected. 0.5 s
-    # tolerates scheduling hiccups on a loaded 2-core machine; <= 0 disables the check
+    # tolerates scheduling hiccups on a loaded 2-core machine; 0 disables the check
     # (e.g. replaying a bag without use_sim_time).
     max_stamp_age: 0.5
     # Samples stamped more than this ahead of the node clock are refused as "future" (a wrong

@@ -50,8 +50,10 @@ def test_demo_graph_has_the_default_graphs_nodes_and_lockstep_parameters() -> No
     assert "use_sim_time:=true" not in can["hil_sim"].ros_args(use_sim_time=True)
     nodes = {n.name: n for n in load_graph(config_dir() / "graph_demo.yaml").nodes}
     assert nodes["sim_bridge"].parameters == {"timing_mode": "lockstep", "lockstep_timeout": 2.0}
-    assert nodes["footstep_planner"].parameters == {"trigger": "odom"}
-    assert nodes["policy"].parameters == {"autostart": "none", "trigger": "gait_phase", "confirm_ticks": 1}
+    # lockstep: a sample may reach a node a period or two before its /clock
+    assert nodes["footstep_planner"].parameters == {"trigger": "odom", "max_stamp_lead": 0.1}
+    assert nodes["policy"].parameters == {"autostart": "none", "trigger": "gait_phase", "confirm_ticks": 1,
+                                          "max_stamp_lead": 0.1}
     # the clock source must not wait for its own /clock
     assert "use_sim_time:=true" not in nodes["sim_bridge"].ros_args(use_sim_time=True)
     assert "use_sim_time:=true" in nodes["policy"].ros_args(use_sim_time=True)

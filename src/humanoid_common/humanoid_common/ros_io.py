@@ -9,12 +9,15 @@ import gc
 import importlib
 import math
 import sys
+import weakref
 from collections.abc import Callable, Sequence
 from typing import Any, ClassVar
 
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -181,11 +184,59 @@ def refuse_parameter_changes(node: Node) -> None:
     node.add_on_set_parameters_callback(refuse)
 
 
+READ_AT_START_UP = "read at start-up only: a run-time change is refused; restart the node with the new value"
+_INT64 = (-(2**63), 2**63 - 1)
+# per node: "parameter NAME must be in [lo, hi], got VALUE" of each value declare() found out of range
+_OUT_OF_RANGE: weakref.WeakKeyDictionary[Node, list[str]] = weakref.WeakKeyDictionary()
+
+
+def declare(node: Node, name: str, default: Any, description: str, *, lo: float | None = None,
+            hi: float | None = None, dynamic_typing: bool = False) -> Any:
+    """Declare a node parameter with its ParameterDescriptor; its value (the override or the default).
+
+    description: one line, what it does and its units; lo, hi: the range of a number (an
+    IntegerRange for an int default, a FloatingPointRange for a float; None: unbounded that
+    side), no narrower than what the node's own validation accepts; read_only, since every node
+    reads its parameters once (refuse_parameter_changes). A value outside the range (NaN too) is
+    declared without the range and noted: the node's own validation, which says why, refuses it
+    first, and check_ranges(node), called after that validation, refuses whatever it let through.
+    """
+    descriptor = ParameterDescriptor(description=description, read_only=True, dynamic_typing=dynamic_typing,
+                                     additional_constraints=READ_AT_START_UP)
+    if lo is not None or hi is not None:
+        if isinstance(default, bool) or not isinstance(default, (int, float)):
+            raise TypeError(f"parameter {name}: a range needs a numeric default, got {default!r}")
+        if isinstance(default, int):
+            descriptor.integer_range = [IntegerRange(from_value=_INT64[0] if lo is None else math.ceil(lo),
+                                                     to_value=_INT64[1] if hi is None else math.floor(hi))]
+        else:
+            descriptor.floating_point_range = [FloatingPointRange(from_value=-math.inf if lo is None else float(lo),
+                                                                  to_value=math.inf if hi is None else float(hi))]
+    try:
+        return node.declare_parameter(name, default, descriptor).value
+    except InvalidParameterValueException:  # out of range: rclpy refused it before declaring it
+        descriptor.integer_range, descriptor.floating_point_range = [], []
+        value = node.declare_parameter(name, default, descriptor).value
+        bounds = f"[{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
+        _OUT_OF_RANGE.setdefault(node, []).append(f"parameter {name} must be in {bounds}, got {value!r}")
+        return value
+
+
+def check_ranges(node: Node) -> None:
+    """ValueError naming every parameter that declare() found outside its range; call it
+    after the node's own validation (whose messages say why)."""
+    problems = _OUT_OF_RANGE.pop(node, [])
+    if problems:
+        raise ValueError("; ".join(problems))
+
+
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> None:
     """The main() of every node: init, spin on an explicit executor, clean shutdown.
 
     Ctrl-C and SIGTERM (ExternalShutdownException) end the spin quietly; a node with a
-    close() method (threads, CAN buses) gets it called before it is destroyed.
+    close() method (threads, CAN buses) gets it called before it is destroyed. A configuration
+    error in the constructor (a ValueError or FileNotFoundError naming it, a parameter override
+    of the wrong type or outside its descriptor's range) ends it with status 2 and one line.
     """
     from humanoid_common.scheduling import raise_process_priority
 
@@ -195,7 +246,8 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> No
     try:
         try:
             node = make_node()
-        except (ValueError, FileNotFoundError) as err:  # a configuration error: say which, exit non-zero
+        except (ValueError, FileNotFoundError, InvalidParameterTypeException,
+                InvalidParameterValueException) as err:  # a configuration error: say which, exit non-zero
             print(f"{getattr(make_node, '__name__', 'node')}: cannot start: {err}", file=sys.stderr, flush=True)
             raise SystemExit(2) from None
         refuse_parameter_changes(node)

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from typing import Any
 
 from humanoid_common import teleop_keys
 from humanoid_common.teleop_terminal import NotATerminalError, raw_terminal, read_key
@@ -52,25 +53,40 @@ def validate_settings(speed: float, turn: float, limits: teleop_keys.Limits,
             raise SettingsError(f"parameter {name}={value!r} is out of range (see teleop_keyboard --help)")
 
 
+# (name, default, description, lower bound, upper bound) of each parameter (the module docstring)
+PARAMETERS: tuple[tuple[str, float | bool, str, float | None, float | None], ...] = (
+    ("speed", 0.5, "m/s, initial linear speed per key direction (at most speed_limit)", 0.0, None),
+    ("turn", 1.0, "rad/s, initial angular speed (angular.z; ignored by this robot; at most turn_limit)", 0.0, None),
+    ("speed_limit", 1.5, "m/s: the speed keys never raise speed above this", 0.0, None),
+    ("turn_limit", 2.0, "rad/s: the speed keys never raise turn above this", 0.0, None),
+    ("repeat_rate", 10.0, "Hz at which the current command is re-published (0: only on a key)", 0.0, 1000.0),
+    ("key_timeout", 0.0, "s without a key press after which the command drops to zero (0: never)", 0.0, None),
+    ("stock_bindings", False, "publish teleop_twist_keyboard's exact values (j/l turn only)", None, None),
+)
+
+
 class TeleopLoop:
     """The node side: parameters, the cmd_vel publisher and the read-publish loop."""
 
-    def __init__(self) -> None:
+    def __init__(self, **node_options: Any) -> None:
+        """node_options: rclpy Node keywords (context, parameter_overrides), for in-process tests."""
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
 
         from humanoid_common import ros_io
 
-        self.node = Node("teleop_keyboard")
-        p = {name: self.node.declare_parameter(name, default).value for name, default in (
-            ("speed", 0.5), ("turn", 1.0), ("speed_limit", 1.5), ("turn_limit", 2.0),
-            ("repeat_rate", 10.0), ("key_timeout", 0.0), ("stock_bindings", False),
-        )}
+        self.node = Node("teleop_keyboard", **node_options)
+        p = {name: ros_io.declare(self.node, name, default, description, lo=lo, hi=hi)
+             for name, default, description, lo, hi in PARAMETERS}
         self.limits = teleop_keys.Limits(speed=float(p["speed_limit"]), turn=float(p["turn_limit"]))
         self.repeat_rate = float(p["repeat_rate"])
         self.key_timeout = float(p["key_timeout"])
         self.stock = bool(p["stock_bindings"])
         validate_settings(float(p["speed"]), float(p["turn"]), self.limits, self.repeat_rate, self.key_timeout)
+        try:
+            ros_io.check_ranges(self.node)  # after validate_settings, whose messages say why
+        except ValueError as err:
+            raise SettingsError(str(err)) from None
         self.state = teleop_keys.TeleopState(speed=float(p["speed"]), turn=float(p["turn"]))
         self.publisher = ros_io.make_publisher(self.node, "cmd_vel")
         self.executor = SingleThreadedExecutor(context=self.node.context)
@@ -157,12 +173,13 @@ def main(argv: list[str] | None = None) -> int:
         print(NOT_A_TTY_MESSAGE, file=sys.stderr)
         return 1
     import rclpy
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
     from rclpy.executors import ExternalShutdownException
 
     rclpy.init(args=args)
     try:
         loop = TeleopLoop()
-    except SettingsError as err:
+    except (SettingsError, InvalidParameterTypeException, InvalidParameterValueException) as err:
         print(f"teleop_keyboard: {err}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2

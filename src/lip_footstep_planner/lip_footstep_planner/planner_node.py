@@ -36,7 +36,15 @@ from std_msgs.msg import Float32MultiArray
 from humanoid_common import contract, wire
 from humanoid_common.control_path import ControlPathNode, SampleReader, TriggerLoop, locked
 from humanoid_common.robot import load_robot_config
-from humanoid_common.ros_io import Diagnostics, make_publisher, make_subscription, run_node, stamp_to_sec
+from humanoid_common.ros_io import (
+    Diagnostics,
+    check_ranges,
+    declare,
+    make_publisher,
+    make_subscription,
+    run_node,
+    stamp_to_sec,
+)
 from lip_footstep_planner import ros_convert, speed_feedback
 from lip_footstep_planner.command import CommandFilter, CommandLimits
 from lip_footstep_planner.gait import GaitState, gait_state
@@ -59,6 +67,40 @@ PARAMETERS: dict[str, Any] = {
     "max_height_map_cells": 1_000_000, "max_stamp_lead": 0.02,
     **speed_feedback.PARAMETERS,
 }
+# name: (description, lower bound or None) of each of PARAMETERS, for its ParameterDescriptor
+# (config/lip_footstep_planner.yaml says why); no upper bounds: the validation sets none
+DESCRIPTIONS: dict[str, tuple[str, float | None]] = {
+    "replan_mode": ("every_tick: replan each tick (rough terrain, hardware) | step_start: once per step (training)",
+                    None),
+    "offset_timing": ("b_x, b_y of eq. 9 at dT = T_s (step_start) or at the current dT (remaining)", None),
+    "measured_height": ("true: z_0 = measured CoM height above the support foot; false: nominal_com_height", None),
+    "nominal_com_height": ("m, CoM height z_0 of omega_0 = sqrt(g / z_0) when measured_height is false", 0.0),
+    "min_com_height": ("m, lower clamp of the measured z_0", 0.0),
+    "max_com_height": ("m, upper clamp of the measured z_0", 0.0),
+    "min_speed": ("m/s: slower commands step in place", 0.0),
+    "max_speed": ("m/s: faster commands are clamped to this speed", 0.0),
+    "reject_speed": ("m/s: faster commands are absurd and rejected (the previous command stays)", 0.0),
+    "min_separation": ("m, least horizontal distance of the swing target from the stance foot", 0.0),
+    "max_step_length": ("m, largest horizontal distance of the swing target from the stance foot", 0.0),
+    "cmd_timeout": ("s without cmd_vel before the command decays to zero", 0.0),
+    "cmd_deceleration": ("m/s^2, decay rate of the command after cmd_timeout", 0.0),
+    "odom_timeout": ("s: odom or feet older than this stop the desired steps", 0.0),
+    "trigger": ("odom: plan once per odom message (the chain) | timer: plan at rate Hz", None),
+    "rate": ("Hz, planning rate of trigger timer", 0.0),
+    "frame_id": ("frame of odom, feet and everything published", None),
+    "com_offset": ("m, base frame: CoM - base origin at q_ref (3 values, from the robot model)", None),
+    "use_height_map": ("place targets on the height_map topic's terrain (false: flat ground)", None),
+    "foot_radius": ("m, radius of the footprint disc checked for flatness", 0.0),
+    "max_height_difference": ("m, largest max - min height over the footprint of a flat cell", 0.0),
+    "max_terrain_shift": ("m, farthest a target moves to the nearest flat cell", 0.0),
+    "max_height_map_cells": ("cells: a larger height_map is refused with a logged reason", 1),
+    "max_stamp_lead": ("s: odom or feet stamped further ahead of the node clock are refused", 0.0),
+    "speed_integral_gain": ("1/s, gain k_i of the integral speed feedback (0: off, the paper's planner)", 0.0),
+    "speed_max_error": ("m/s, clip of the speed error the feedback integrates", 0.0),
+    "speed_max_correction": ("m/s, largest |correction| added to the planned speed", 0.0),
+    "speed_reset_change": ("m/s: a command this far from the one the correction was built for restarts it", 0.0),
+    "speed_settle_time": ("s a command is held before its speed error is integrated", 0.0),
+}
 
 
 class PlannerNode(ControlPathNode):
@@ -66,7 +108,8 @@ class PlannerNode(ControlPathNode):
         """node_options: rclpy Node keywords (cli_args, context, parameter_overrides): the
         single-process graph and in-process tests."""
         super().__init__("footstep_planner", **node_options)
-        p = {name: self.declare_parameter(name, default).value for name, default in PARAMETERS.items()}
+        p = {name: declare(self, name, default, DESCRIPTIONS[name][0], lo=DESCRIPTIONS[name][1])
+             for name, default in PARAMETERS.items()}
         self._validate(p)
         self.frame_id: str = p["frame_id"]
         robot = load_robot_config()  # T_s and w_hat: one definition, the robot's, that the policy was trained for
@@ -81,6 +124,7 @@ class PlannerNode(ControlPathNode):
         self.terrain_config = TerrainConfig(p["foot_radius"], p["max_height_difference"], p["max_terrain_shift"])
         self.command = CommandFilter(CommandLimits(p["max_speed"], p["reject_speed"], p["cmd_timeout"],
                                                    p["cmd_deceleration"]))
+        check_ranges(self)  # after the validation above, whose messages say why
         self.com_offset = np.array(p["com_offset"], dtype=float)
         self.odom_timeout: float = p["odom_timeout"]
         self.max_stamp_lead: float = p["max_stamp_lead"]  # s: odom and feet stamped later are refused

@@ -22,7 +22,15 @@ from std_srvs.srv import Trigger
 
 from humanoid_common import contract, wire
 from humanoid_common.paths import config_file
-from humanoid_common.ros_io import Diagnostics, joint_vector, make_publisher, make_subscription, run_node
+from humanoid_common.ros_io import (
+    Diagnostics,
+    check_ranges,
+    declare,
+    joint_vector,
+    make_publisher,
+    make_subscription,
+    run_node,
+)
 from motor_bridge.motor_map import MotorMap, load_motor_map
 from motor_bridge.runner import BridgeLoop
 from motor_bridge.state_machine import BridgeCore, BridgeSettings, Event
@@ -38,9 +46,28 @@ COMPLETE_SHARE_OK = 0.99
 REPLY_LOSS_WARN = 0.05
 
 
+# name: (description, lower bound or None) of each BridgeSettings parameter (config/motor_bridge.yaml);
+# no upper bounds: the validation sets none
+PARAMETERS: dict[str, tuple[str, float | None]] = {
+    "rate": ("Hz of the bus cycle: one command per motor per cycle (firmware watchdog: 25 ms)", 0.0),
+    "target_timeout": ("s without joint_targets (once they flowed) before damping", 0.0),
+    "motor_timeout": ("s without a reply from a motor (not disabled) before a fault", 0.0),
+    "enable_ramp_time": ("s, enabling ramps from the measured pose to q_ref", 0.0),
+    "damping_kd": ("N m s / rad per motor in damping and fault (Kp = 0)", 0.0),
+    "shutdown_damping_time": ("s of damping sent on SIGINT/SIGTERM if the motors are in motor mode", 0.0),
+    "temperature_offset": ("deg C = reply byte 6 - temperature_offset (8-byte replies; the vendor's scale)", None),
+    "temperature_warn": ("deg C: a motor this hot is warned about on diagnostics", 0.0),
+    "temperature_fault": ("deg C: a motor this hot faults the bridge (every motor damping) in motor mode", 0.0),
+    "frozen_encoder_time": ("s of bit-identical position and velocity replies at frozen_encoder_torque_share: fault",
+                            0.0),
+    "frozen_encoder_torque_share": ("share of the motor's torque_limit from which an unchanged encoder is frozen",
+                                    0.0),
+}
+
+
 def declare_config_file(node: Node) -> Path:
     """The `config_file` parameter ('' = config/motor_bridge.yaml), shared with the emulator."""
-    name = node.declare_parameter("config_file", "").value
+    name = declare(node, "config_file", "", "motor map and bus file (empty: config/motor_bridge.yaml)")
     return Path(name) if name else config_file("motor_bridge.yaml")
 
 
@@ -53,13 +80,12 @@ class MotorBridgeNode(Node):
         super().__init__("motor_bridge", **node_options)
         path = declare_config_file(self)
         defaults = BridgeSettings()
-        values = {k: float(self.declare_parameter(k, float(getattr(defaults, k))).value)
-                  for k in ("rate", "target_timeout", "motor_timeout", "enable_ramp_time", "damping_kd",
-                            "shutdown_damping_time", "temperature_offset", "temperature_warn", "temperature_fault",
-                            "frozen_encoder_time", "frozen_encoder_torque_share")}
+        values = {k: float(declare(self, k, float(getattr(defaults, k)), description, lo=lo))
+                  for k, (description, lo) in PARAMETERS.items()}
         try:
             self.mmap: MotorMap = load_motor_map(path)
             settings = BridgeSettings(**values)
+            check_ranges(self)  # after the validation above, whose messages say why
             self.buses = {name: open_bus(spec) for name, spec in self.mmap.buses.items()}
         except (ValueError, OSError, can.CanError) as err:
             self.get_logger().fatal(f"motor_bridge cannot start: {err}")

@@ -8,13 +8,15 @@ in the loop replaces RotorDynamics by a ShaftSource coupled to MuJoCo (see emula
 from __future__ import annotations
 
 import threading
+from typing import Any
 
 import can
 import numpy as np
 from rclpy.node import Node
 
-from humanoid_common.ros_io import Diagnostics, run_node
+from humanoid_common.ros_io import Diagnostics, check_ranges, declare, run_node
 from motor_bridge.bridge_node import declare_config_file
+from motor_bridge.codec import REPLY_LENGTHS
 from motor_bridge.emulator import MotorEmulator
 from motor_bridge.motor_map import load_motor_map
 from motor_bridge.runner import EmulatorLoop
@@ -24,16 +26,20 @@ from motor_bridge.transport import open_bus
 class MotorEmulatorNode(Node):
     """Parameters: config_file, emulator_rate (Hz), reply_length (6, 7 or 8 bytes)."""
 
-    def __init__(self) -> None:
-        super().__init__("motor_emulator")
+    def __init__(self, **node_options: Any) -> None:
+        """node_options: rclpy Node keywords (context, parameter_overrides), for in-process tests."""
+        super().__init__("motor_emulator", **node_options)
         path = declare_config_file(self)
-        rate = float(self.declare_parameter("emulator_rate", 1000.0).value)
-        reply_length = int(self.declare_parameter("reply_length", 6).value)
+        rate = float(declare(self, "emulator_rate", 1000.0, "Hz, rotor dynamics step when not coupled to a simulation",
+                             lo=0.0))
+        reply_length = int(declare(self, "reply_length", 6, "bytes per reply frame: 6, 7 or 8 (8: byte 6 temperature, "
+                                   "byte 7 error code)", lo=min(REPLY_LENGTHS), hi=max(REPLY_LENGTHS)))
         try:
             mmap = load_motor_map(path)
             if not rate > 0.0:
                 raise ValueError(f"emulator_rate must be > 0, got {rate}")
             emulator = MotorEmulator.with_rotors(mmap, np.zeros(len(mmap.motors)), reply_length)
+            check_ranges(self)  # after the validation above, whose messages say why
             self.buses = {name: open_bus(spec, mirrored=True) for name, spec in mmap.buses.items()}
         except (ValueError, OSError, can.CanError) as err:
             self.get_logger().fatal(f"motor_emulator cannot start: {err}")

@@ -42,6 +42,40 @@ PARAMETER_DEFAULTS: dict[str, Any] = {
     "imu.accel_bias": [0.0, 0.0, 0.0],  # m/s^2
     **{f"terrain.{f.name}": f.default for f in fields(TerrainConfig)},
 }
+# name: (description, lower bound or None) of each of PARAMETER_DEFAULTS, for its
+# ParameterDescriptor (config/mujoco_sim_bridge.yaml); no upper bounds: the validation sets none
+PARAMETER_DESCRIPTIONS: dict[str, tuple[str, float | None]] = {
+    "timing_mode": ("realtime: the wall clock | fast: as fast as it can | lockstep: one policy period per "
+                    "joint_targets", None),
+    "sensor_rate": ("Hz of joint_states, imu/data and clock (realtime and fast modes)", 0.0),
+    "ground_truth_rate": ("Hz of ground_truth/odom, ground_truth/feet and ground_truth/contacts", 0.0),
+    "target_timeout": ("s of sim time without joint_targets before joint damping", 0.0),
+    "lockstep_timeout": ("s of wall time lockstep waits for joint_targets before carrying on", 0.0),
+    "model_path": ("MJCF file overriding the model named in robot.yaml (empty: that model)", None),
+    "viewer": ("open a mujoco.viewer window (only when a DISPLAY exists)", None),
+    "record_path": (".npz file of qpos at 30 Hz written at shutdown, for `render --qpos` (empty: none)", None),
+    "actuation": ("internal_pd: the MJCF's joint PD | can_emulator: emulated motor controllers on the CAN buses "
+                  "(hardware in the loop)", None),
+    "motor_config_file": ("can_emulator: the motor map file (empty: config/motor_bridge.yaml)", None),
+    "imu.seed": ("seed of the IMU noise generator", 0.0),
+    "imu.gyro_noise_std": ("rad/s, standard deviation of the gyro's white noise per axis", 0.0),
+    "imu.gyro_bias": ("rad/s, constant gyro bias (3 values)", None),
+    "imu.accel_noise_std": ("m/s^2, standard deviation of the accelerometer's white noise per axis", 0.0),
+    "imu.accel_bias": ("m/s^2, constant accelerometer bias (3 values)", None),
+    "terrain.kind": ("flat | rough | gaps", None),
+    "terrain.origin_x": ("m, x of the centre of the grid's first column", None),
+    "terrain.origin_y": ("m, y of the centre of the grid's first row", None),
+    "terrain.length": ("m, grid length along x", 0.0),
+    "terrain.width": ("m, grid width along y", 0.0),
+    "terrain.resolution": ("m per grid cell", 0.0),
+    "terrain.seed": ("seed of the rough terrain's random heights", 0.0),
+    "terrain.rough_height": ("m, rough: heights uniform in [0, rough_height]", 0.0),
+    "terrain.flat_radius": ("m, radius of the level disc around the start", 0.0),
+    "terrain.gap_start": ("m, x of the first gap's near edge", None),
+    "terrain.gap_width": ("m, width of each gap along x", 0.0),
+    "terrain.gap_spacing": ("m, from one gap's start to the next one's", 0.0),
+    "terrain.gap_depth": ("m, depth of the gaps", 0.0),
+}
 
 
 @dataclass(frozen=True)

@@ -41,8 +41,8 @@ from typing import Any
 
 import numpy as np
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -53,7 +53,7 @@ from humanoid_common.control_path import SampleReader
 from humanoid_common.robot import load_robot_config
 from humanoid_common.scheduling import raise_process_priority
 from mujoco_sim_bridge import messages
-from mujoco_sim_bridge.config import PARAMETER_DEFAULTS, NodeConfig, node_config_from_params
+from mujoco_sim_bridge.config import PARAMETER_DEFAULTS, PARAMETER_DESCRIPTIONS, NodeConfig, node_config_from_params
 from mujoco_sim_bridge.recording import save_recording
 from mujoco_sim_bridge.simulator import ModelLoadError, SimState, Simulator, TargetError
 
@@ -75,6 +75,7 @@ class SimBridgeNode(Node):
         self.cfg: NodeConfig = node_config_from_params(self._declare_parameters())
         self.robot = load_robot_config()
         self.sim = Simulator(self.robot, self.cfg.sim)
+        ros_io.check_ranges(self)  # after the validation above, whose messages say why
         self._index = {n: i for i, n in enumerate(self.robot.joint_names)}
         # can_emulator: the emulator thread steps the simulation; everything else touching
         # self.sim (services, pushes, viewer) holds its lock. internal_pd: one thread, no lock.
@@ -158,10 +159,11 @@ class SimBridgeNode(Node):
     # --- parameters -------------------------------------------------------------------
     def _declare_parameters(self) -> dict[str, Any]:
         # dynamic typing: `-p sensor_rate:=1000` (an int) is fine; node_config_from_params
-        # converts and validates every value and names the bad one
-        for name, default in PARAMETER_DEFAULTS.items():
-            self.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True))
-        return {name: self.get_parameter(name).value for name in PARAMETER_DEFAULTS}
+        # converts and validates every value and names the bad one (a range applies to a value
+        # of its default's type: an int rate is checked by the validation alone)
+        return {name: ros_io.declare(self, name, default, PARAMETER_DESCRIPTIONS[name][0],
+                                     lo=PARAMETER_DESCRIPTIONS[name][1], dynamic_typing=True)
+                for name, default in PARAMETER_DEFAULTS.items()}
 
     # --- timing -----------------------------------------------------------------------
     def _start_timing(self) -> None:
@@ -421,10 +423,11 @@ def main(args: list[str] | None = None) -> None:
     raised = raise_process_priority()  # before the DDS threads start: they inherit it
     try:
         node = SimBridgeNode()
-    except (ModelLoadError, ValueError, FileNotFoundError) as err:
+    except (ModelLoadError, ValueError, FileNotFoundError, InvalidParameterTypeException,
+            InvalidParameterValueException) as err:  # a configuration error: say which, exit non-zero
         print(f"sim_bridge: cannot start: {err}", file=sys.stderr)
         rclpy.try_shutdown()
-        sys.exit(1)
+        sys.exit(2)  # as ros_io.run_node
     ros_io.refuse_parameter_changes(node)
     if not raised:
         raise_process_priority(node.get_logger())  # says why

@@ -76,6 +76,21 @@ def with_stale_source(reason: str, topics: dict[str, str], publishers: Callable[
     return f"{reason} [{topic}: {source}]"
 
 
+# (name, default, description, lower bound or None) of each parameter (config/rl_locomotion_policy.yaml)
+PARAMETERS: tuple[tuple[str, Any, str, float | None], ...] = (
+    ("policy_path", "", "TorchScript policy file with its contract (empty: the committed walk policy)", None),
+    ("autostart", "none", "mode entered at start-up: none | stand | walk (else services policy/stand, policy/walk)",
+     None),
+    ("trigger", "timer", "timer: step at 100 Hz on the node clock | gait_phase: one step per planner gait_phase",
+     None),
+    ("max_input_age", 0.05, "s: inputs older than this trip the policy to damping once targets flow", 0.0),
+    ("max_stamp_lead", 0.02, "s: an input stamped further ahead of the node clock is refused (last valid kept)", 0.0),
+    ("confirm_ticks", 50, "ticks in a row with every input fresh before the first targets (release the harness)", 1),
+    ("cmd_timeout", 0.5, "s without cmd_vel before the command is zero (step in place)", 0.0),
+    ("max_speed", 2.0, "m/s: faster cmd_vel commands are clamped to this speed", 0.0),
+)
+
+
 class PolicyNode(ControlPathNode):
     def __init__(self, **node_options: Any) -> None:
         """node_options: rclpy Node keywords (cli_args, context, parameter_overrides): the
@@ -84,14 +99,8 @@ class PolicyNode(ControlPathNode):
         # one thread: a 52-256-10 MLP gains nothing from two, and idle OpenMP workers spin
         torch.set_num_threads(1)
         self.robot = load_robot_config()
-        self.declare_parameter("policy_path", "")
-        self.declare_parameter("autostart", "none")  # none | stand | walk
-        self.declare_parameter("trigger", "timer")  # timer (100 Hz) | gait_phase (the chain)
-        self.declare_parameter("max_input_age", 0.05)
-        self.declare_parameter("max_stamp_lead", 0.02)  # s: inputs stamped further ahead of the clock are refused
-        self.declare_parameter("confirm_ticks", 50)  # 0.5 s of fresh inputs before the first targets
-        self.declare_parameter("cmd_timeout", 0.5)
-        self.declare_parameter("max_speed", 2.0)
+        for name, default, description, lo in PARAMETERS:
+            ros_io.declare(self, name, default, description, lo=lo)
         self.diag = ros_io.Diagnostics(self, "policy")
         self.lock = threading.Lock()
         self._validate_parameters()
@@ -160,6 +169,10 @@ class PolicyNode(ControlPathNode):
         for name in ("max_input_age", "max_stamp_lead", "cmd_timeout", "max_speed", "confirm_ticks"):
             if not float(self.get_parameter(name).value) > 0.0:
                 problems.append(f"{name} must be positive")
+        try:
+            ros_io.check_ranges(self)  # after the checks above, whose messages say why
+        except ValueError as err:
+            problems.append(str(err))
         if problems:
             self._refuse_to_start("invalid parameters: " + "; ".join(problems))
 

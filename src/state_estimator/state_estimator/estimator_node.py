@@ -51,6 +51,8 @@ from humanoid_common.geometry import quat_to_matrix
 from humanoid_common.robot import load_robot_config
 from humanoid_common.ros_io import (
     Diagnostics,
+    check_ranges,
+    declare,
     joint_vector,
     make_publisher,
     run_node,
@@ -89,6 +91,40 @@ NODE_PARAMETERS: dict[str, float] = {
     "contact_blend_width": 0.003,
     "max_orientation_rate": 30.0,
     "max_joint_rate": 75.0,
+}
+# name: (description, lower bound or None) of every parameter, for its ParameterDescriptor
+# (config/state_estimator.yaml says why); no upper bounds: the validation sets none
+DESCRIPTIONS: dict[str, tuple[str, float | None]] = {
+    "imu_timeout": ("s without an IMU sample: stop publishing, diagnostics ERROR, re-initialise on return", 0.0),
+    "joint_timeout": ("s: joint_states stamped further behind the IMU sample are not used (nothing published)", 0.0),
+    "joint_wait": ("s of wall time an IMU sample waits for the joint sample of its stamp", 0.0),
+    "publish_rate": ("Hz of odom, feet and estimator/joint_states (0: every IMU sample)", 0.0),
+    "gait_phase_timeout": ("s: an older gait_phase is ignored and both feet are trusted (standing)", 0.0),
+    "gait_phase_max_extrapolation": ("s the gait phase is extrapolated past the planner's message at most", 0.0),
+    "max_stamp_age": ("s: a sample stamped further behind the node clock is rejected (0: no check)", 0.0),
+    "max_stamp_lead": ("s: a sample stamped further ahead of the node clock is refused as future", 0.0),
+    "warn_period": ("s, least period of the throttled warning about rejected input", 0.0),
+    "orientation_variance": ("rad^2, odom orientation variance when the IMU message carries none", 0.0),
+    "angular_velocity_variance": ("(rad/s)^2, odom angular velocity variance when the IMU message carries none", 0.0),
+    "trust_window": ("fraction of the stance over which foot trust ramps at touchdown and lift-off", 0.0),
+    "contact_height_threshold": ("m: a foot this far above the lower foot is not trusted (<= 0: no check)", None),
+    "ground_height": ("m, terrain height under a stance foot (flat ground at the odom origin's height)", None),
+    "contact_blend_width": ("m, width of the rolling contact point's toe/heel blend", 0.0),
+    "max_orientation_rate": ("rad/s: an IMU orientation that moved faster (plus 0.05 rad) is one outlier", 0.0),
+    "max_joint_rate": ("rad/s: a joint sample that moved faster (plus 0.05 rad) is one outlier", 0.0),
+    "contact_point": ("point of a stance foot assumed still: rolling (toe/heel blend) | sole (mid-foot site)", None),
+    "kalman.process_position": ("base position process noise: Q_p = dt / 20 * this, m^2 per step", 0.0),
+    "kalman.process_velocity": ("base velocity process noise: Q_v = dt * 9.8 / 20 * this, (m/s)^2 per step", 0.0),
+    "kalman.process_foot": ("trusted foot process noise: Q_foot = dt * this, m^2 per step", 0.0),
+    "kalman.sensor_position": ("m^2 at reference_dt, noise R of base-minus-foot from leg kinematics", 0.0),
+    "kalman.sensor_velocity": ("(m/s)^2 at reference_dt, noise R of the base velocity from a stance foot", 0.0),
+    "kalman.sensor_height": ("m^2 at reference_dt, noise R of the stance foot height", 0.0),
+    "kalman.reference_dt": ("s: the sample period the sensor_* noises were tuned for (R = R_ref * reference_dt / dt)",
+                            0.0),
+    "kalman.high_suspect": ("noise multiplier of an untrusted foot: 1 + (1 - trust) * high_suspect", 0.0),
+    "kalman.initial_position_variance": ("m^2, initial base position variance", 0.0),
+    "kalman.initial_velocity_variance": ("(m/s)^2, initial base velocity variance", 0.0),
+    "kalman.min_eigenvalue": ("eigenvalue floor when a covariance that lost positive definiteness is repaired", 0.0),
 }
 # Beyond the rate: what one sample may move in any case (sensor noise, quantisation).
 ORIENTATION_JUMP_TOLERANCE = 0.05  # rad
@@ -174,6 +210,7 @@ class StateEstimatorNode(ControlPathNode):
         kinematics = LegKinematics(robot.model_path, robot.joint_names, self._contact_point,
                                    self._p["contact_blend_width"])
         self._estimator = BaseStateEstimator(kinematics, self._config())
+        check_ranges(self)  # after the validation above (parameters, kinematics, Kalman), whose messages say why
         self.rejects = RejectCounter()
         self.state = "waiting"
         self._last_imu_stamp: float | None = None
@@ -220,13 +257,14 @@ class StateEstimatorNode(ControlPathNode):
 
     # --- parameters ----------------------------------------------------------------------
     def _declare_parameters(self) -> dict[str, float]:
-        values = {name: float(self.declare_parameter(name, default).value) for name, default in NODE_PARAMETERS.items()}
-        self._contact_point = str(self.declare_parameter("contact_point", "rolling").value)
+        def declared(name: str, default: Any) -> Any:
+            return declare(self, name, default, DESCRIPTIONS[name][0], lo=DESCRIPTIONS[name][1])
+
+        values = {name: float(declared(name, default)) for name, default in NODE_PARAMETERS.items()}
+        self._contact_point = str(declared("contact_point", "rolling"))
         defaults = KalmanConfig()
-        kalman = {
-            f.name: float(self.declare_parameter(f"kalman.{f.name}", float(getattr(defaults, f.name))).value)
-            for f in KalmanConfig.__dataclass_fields__.values()
-        }
+        kalman = {f.name: float(declared(f"kalman.{f.name}", float(getattr(defaults, f.name))))
+                  for f in KalmanConfig.__dataclass_fields__.values()}
         values.update({f"kalman.{k}": v for k, v in kalman.items()})
         for key, value in values.items():
             if not math.isfinite(value):
