@@ -42,3 +42,11 @@ def test_every_contract_type_and_qos_resolves() -> None:
         assert ros_io.topic_qos(name) is ros_io.QOS_PROFILES[topic.qos]
         assert not name.startswith("/"), "topic names are relative"
     assert math.isclose(1.0 / contract.POLICY_RATE, 0.01)
+
+
+def test_a_base_twist_beyond_a_walking_or_falling_robot_is_refused_naming_it() -> None:
+    contract.check_base_twist((3.0, 4.0, 0.0), (0.0, 0.0, 20.0))  # 5 m/s and 20 rad/s: the limits themselves
+    with pytest.raises(ValueError, match=r"implausible base speed 5\.1 m/s"):
+        contract.check_base_twist((3.0, 4.0, 1.0), (0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match=r"implausible base angular rate 20\.1 rad/s"):
+        contract.check_base_twist((0.0, 0.0, 0.0), (20.1, 0.0, 0.0))

@@ -65,6 +65,13 @@ def test_odom_and_feet_decoders_reject_malformed_messages() -> None:
     np.testing.assert_allclose(state.com, [0.1 * math.cos(1.0), 0.1 * math.sin(1.0), 0.0], atol=1e-12)
     np.testing.assert_allclose(state.com_vel, np.cross([0, 0, 2.0], state.com), atol=1e-12)  # omega x (R c)
     assert state.yaw == pytest.approx(1.0)
+    odom.twist.twist.linear.x = 60.0  # a finite but impossible estimate
+    with pytest.raises(ValueError, match="implausible base speed 60 m/s"):
+        ros_convert.base_state(odom, offset, "odom")
+    odom.twist.twist.linear.x, odom.twist.twist.angular.z = 0.0, 25.0
+    with pytest.raises(ValueError, match="implausible base angular rate 25 rad/s"):
+        ros_convert.base_state(odom, offset, "odom")
+    odom.twist.twist.angular.z = 2.0
     odom.pose.pose.position.x = math.nan
     with pytest.raises(ValueError, match="non-finite"):
         ros_convert.base_state(odom, offset, "odom")

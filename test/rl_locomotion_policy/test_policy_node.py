@@ -123,3 +123,17 @@ def test_an_input_stamped_ahead_of_the_clock_is_refused_and_the_last_valid_kept(
         helper.destroy_node()
         node.destroy_node()
         rclpy.shutdown(context=context)
+
+
+def test_an_odom_with_an_implausible_twist_is_refused() -> None:
+    from nav_msgs.msg import Odometry
+
+    from rl_locomotion_policy.messages import odom_arrays
+
+    odom = Odometry()
+    odom.pose.pose.orientation.w = 1.0
+    odom.twist.twist.linear.x = 0.8
+    assert odom_arrays(odom)[2][0] == 0.8
+    odom.twist.twist.linear.y = 60.0
+    with pytest.raises(ValueError, match="implausible base speed"):
+        odom_arrays(odom)

@@ -7,6 +7,8 @@ Topic names are relative so a namespace or remap moves the whole graph.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 # --- frames (REP-103/105) ---------------------------------------------------------------
@@ -20,6 +22,22 @@ POLICY_RATE = 100.0  # policy and planner (paper Fig. 3)
 PHYSICS_RATE = 1000.0  # joint PD loop
 SENSOR_RATE = 500.0  # joint_states / imu from either bridge
 DIAGNOSTICS_RATE = 1.0
+# A base twist beyond these is no estimate of a walking (or falling) robot but a fault: the
+# planner and the policy refuse such an odom and keep the last valid one (a persisting one
+# goes stale and trips on its age). 5 m/s is 2.5 times the fastest command, 20 rad/s four
+# times a fall's rate.
+MAX_BASE_SPEED = 5.0  # m/s
+MAX_BASE_RATE = 20.0  # rad/s
+
+
+def check_base_twist(linear: Sequence[float], angular: Sequence[float]) -> None:
+    """ValueError naming an implausible odom twist (speed above MAX_BASE_SPEED or angular
+    rate above MAX_BASE_RATE)."""
+    speed, rate = math.hypot(*linear), math.hypot(*angular)
+    if speed > MAX_BASE_SPEED:
+        raise ValueError(f"implausible base speed {speed:.3g} m/s (more than {MAX_BASE_SPEED:g})")
+    if rate > MAX_BASE_RATE:
+        raise ValueError(f"implausible base angular rate {rate:.3g} rad/s (more than {MAX_BASE_RATE:g})")
 
 # --- QoS profile names (resolved in ros_io) ---------------------------------------------
 QOS_SENSOR = "sensor"  # best effort, keep last 1: high-rate state, newest wins

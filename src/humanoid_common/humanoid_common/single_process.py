@@ -41,6 +41,7 @@ def component_class(package: str, executable: str) -> Any:
 def run(graph: Any) -> int:
     """Start every node of the graph here and spin until SIGINT/SIGTERM; the exit status."""
     import rclpy
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     from humanoid_common.ros_io import refuse_parameter_changes
@@ -65,7 +66,8 @@ def run(graph: Any) -> int:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (SystemExit, ValueError, FileNotFoundError, RuntimeError) as err:
+    except (SystemExit, ValueError, FileNotFoundError, RuntimeError, InvalidParameterTypeException,
+            InvalidParameterValueException) as err:  # a configuration error, as run_node treats it
         print(f"single_process: a node could not start: {err}", file=sys.stderr)
         status = 1
     finally:

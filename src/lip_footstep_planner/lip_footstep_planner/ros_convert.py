@@ -80,6 +80,7 @@ def base_state(msg: Odometry, com_offset: np.ndarray, frame_id: str) -> BaseStat
     quat = _finite([o.x, o.y, o.z, o.w], "odom orientation")
     vel = _finite([v.x, v.y, v.z], "odom linear velocity")
     ang = _finite([w.x, w.y, w.z], "odom angular velocity")
+    contract.check_base_twist(vel, ang)
     com, com_vel = rigid_offset_com(pos, unit_wxyz(quat), vel, ang, com_offset)
     return BaseState(com=com, com_vel=com_vel, yaw=yaw_of(quat))
 

@@ -34,7 +34,9 @@ def odom_arrays(msg: Odometry) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
         raise ValueError(f"odom orientation is not a unit quaternion (norm {norm:.3f})")
     quat = quat / norm
     omega = _finite("odom angular velocity", np.array([w.x, w.y, w.z]))
-    return pos, quat, _finite("odom twist", np.array([v.x, v.y, v.z])), rotate_inverse(quat, omega)
+    vel = _finite("odom twist", np.array([v.x, v.y, v.z]))
+    contract.check_base_twist(vel, omega)
+    return pos, quat, vel, rotate_inverse(quat, omega)
 
 
 def pose_pair(msg: PoseArray, name: str) -> tuple[np.ndarray, np.ndarray]:
