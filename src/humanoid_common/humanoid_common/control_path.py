@@ -59,15 +59,17 @@ class SampleReader:
     depth: reader queue length (the contract's keep-last depth when None); a consumer that
     needs every sample (the estimator's joint samples) keeps more, one that needs the
     newest keeps 1. `newest` remembers the last message taken, so a consumer can ask for
-    the latest value whether or not a new one came. The reader is best effort whatever
-    the writer offers (`ros_io.best_effort`): a sample the middleware drops is a missed
-    period, which the consumers' input-age checks already catch; resending it late would
-    not help a control loop.
+    the latest value whether or not a new one came. A control-path reader is best effort
+    whatever the writer offers (`ros_io.best_effort`): a sample the middleware drops is a
+    missed period, which the consumers' input-age checks already catch; resending it late
+    would not help a control loop. `reliable`: the contract's reliability instead, for a
+    probe that counts every message (a reliable writer resends what a starved reader lost).
     """
 
-    def __init__(self, node: Node, topic: str, depth: int | None = None) -> None:
+    def __init__(self, node: Node, topic: str, depth: int | None = None, reliable: bool = False) -> None:
+        qos = reader_qos(topic, depth)
         self.subscription = node.create_subscription(topic_type(topic), topic, _never_called,
-                                                     best_effort(reader_qos(topic, depth)), callback_group=NOT_SERVED)
+                                                     qos if reliable else best_effort(qos), callback_group=NOT_SERVED)
         self._handle = self.subscription.handle
         self._type = self.subscription.msg_type
         self._type_name = contract.TOPICS[topic].type

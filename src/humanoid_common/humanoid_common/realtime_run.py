@@ -150,7 +150,9 @@ class _Probe:
         self.cmd = node.create_publisher(Twist, "cmd_vel", ros_io.writer_qos("cmd_vel"))
         self.twist = Twist
         self._error_level = DiagnosticStatus.ERROR  # a motor_bridge error while starting (a fault) ends the run
-        self.readers = {t: SampleReader(node, t, depth=READER_DEPTH) for t in ("odom", "gait_phase", "joint_targets")}
+        # reliable: the probe counts every message, so it must not lose one the writers would resend
+        self.readers = {t: SampleReader(node, t, depth=READER_DEPTH, reliable=True)
+                        for t in ("odom", "gait_phase", "joint_targets")}
         ros_io.make_subscription(node, "diagnostics", self._on_diag, depth=100)
         self.counting = False
         self._bus_first: tuple[int, int] | None = None  # motor_bridge's cycle totals at the window's first report
