@@ -2,9 +2,9 @@
 
 Why: rclpy turns a message into C structures and back field by field, creating a Python
 object per field. On this 2-core machine that was most of what a small message cost the
-control chain: in a warm loop, taking an Odometry cost 66 us (rosbags decodes the same
-bytes in 12 us) and publishing one 60 us, of which a serialised publish leaves 6 us;
-right after a thread wakes, each costs two to three times as much. The bytes are the
+control chain: in a warm loop, taking an Odometry cost 57-66 us (rosbags decodes the same
+bytes in 12-25 us) and publishing one about 60 us, of which a publish of ready bytes leaves
+6 us; right after a thread wakes, each costs two to five times as much. The bytes are the
 standard CDR the middleware carries, so every other reader and writer (ros2 topic echo,
 bags, rclpy nodes) sees ordinary messages.
 
@@ -44,8 +44,8 @@ _NUMPY_TYPES = {
 }
 
 
-# the non-zero defaults the message definitions declare (rosbags' classes carry none)
 _ENCAPSULATIONS = (b"\x00\x00", b"\x00\x01")  # CDR big-endian, little-endian
+# the non-zero defaults the message definitions declare (rosbags' classes carry none)
 _IDL_DEFAULTS: dict[str, dict[str, Any]] = {"geometry_msgs/msg/Quaternion": {"w": 1.0}}
 
 
@@ -103,8 +103,6 @@ def _default(kind: tuple[Any, Any]) -> Any:
 
 
 # --- a fast encoder for one message shape ----------------------------------------------------
-_SIZES = {"bool": 1, "byte": 1, "char": 1, "octet": 1, "int8": 1, "uint8": 1, "int16": 2, "uint16": 2,
-          "int32": 4, "uint32": 4, "int64": 8, "uint64": 8, "float32": 4, "float64": 8}
 Slot = tuple[int, str, int]  # (offset in the payload, primitive type, count)
 
 
@@ -186,9 +184,10 @@ def _primitive(prim: str, pos: int, path: str, count: int, value: Any, out: dict
         return _align(pos, 4) + 4 + len(value.encode()) + 1  # length, characters, NUL
     if count == 0:
         return pos
-    pos = _align(pos, _SIZES[prim])
+    size = np.dtype(_NUMPY_TYPES[prim]).itemsize
+    pos = _align(pos, size)
     out[path] = (pos, prim, count)
-    return pos + _SIZES[prim] * count
+    return pos + size * count
 
 
 def _nested(msg: Any, type_name: str, pos: int, path: str, out: dict[str, Slot]) -> int:
