@@ -267,7 +267,8 @@ def run_graph(domain_id: int, seconds: float, launch_args: Sequence[str] = (), l
         end = time.monotonic() + START_TIMEOUT
 
         def wait(condition: Callable[[], bool], what: str) -> None:
-            while not condition() and not probe.start_trips:
+            # a trip first: after a bridge fault the next step (sim/release) must not be taken
+            while not probe.start_trips and not condition():
                 if launcher.poll() is not None:
                     tail = log.read_text(encoding="utf-8", errors="replace").splitlines()[-5:]
                     raise RuntimeError(f"the graph stopped (status {launcher.returncode}) while starting: {what}; "
