@@ -173,7 +173,7 @@ def record(recorder: Recorder, stop: threading.Event) -> None:
 
 
 def report_gaps(gaps: dict[str, GapCount], writer: BagWriter) -> None:
-    """Per topic with header stamps: received and missing (by the stamps) in the log, and
+    """Per topic with stamps (bag_gaps.stamp_reader): received and missing (by the stamps) in the log, and
     the same in the bag's metadata (custom_data 'gaps', one line per topic)."""
     summaries = {topic: gaps[topic].summary() for topic in sorted(gaps)}
     lines = [summary.line(topic) for topic, summary in summaries.items()]

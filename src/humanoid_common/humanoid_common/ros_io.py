@@ -184,6 +184,12 @@ def refuse_parameter_changes(node: Node) -> None:
     node.add_on_set_parameters_callback(refuse)
 
 
+# What a node's constructor raises for a bad configuration (a value its validation refuses,
+# a missing file, an override of the wrong type or outside its descriptor's range): the
+# node ends with status 2 and one line, no traceback (run_node, the simulator's main, the
+# single-process graph).
+CONFIGURATION_ERRORS: tuple[type[Exception], ...] = (ValueError, FileNotFoundError, InvalidParameterTypeException,
+                                                     InvalidParameterValueException)
 READ_AT_START_UP = "read at start-up only: a run-time change is refused; restart the node with the new value"
 _INT64 = (-(2**63), 2**63 - 1)
 # per node: "parameter NAME must be in [lo, hi], got VALUE" of each value declare() found out of range
@@ -222,6 +228,14 @@ def declare(node: Node, name: str, default: Any, description: str, *, lo: float 
         return value
 
 
+def declare_table(node: Node, defaults: dict[str, Any], descriptions: dict[str, tuple[str, float | None]],
+                  dynamic_typing: bool = False) -> dict[str, Any]:
+    """declare() every parameter of `defaults` with its (description, lower bound) from
+    `descriptions`; their values by name."""
+    return {name: declare(node, name, default, descriptions[name][0], lo=descriptions[name][1],
+                          dynamic_typing=dynamic_typing) for name, default in defaults.items()}
+
+
 def check_ranges(node: Node) -> None:
     """ValueError naming every parameter that declare() found outside its range; call it
     after the node's own validation (whose messages say why)."""
@@ -246,8 +260,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> No
     try:
         try:
             node = make_node()
-        except (ValueError, FileNotFoundError, InvalidParameterTypeException,
-                InvalidParameterValueException) as err:  # a configuration error: say which, exit non-zero
+        except CONFIGURATION_ERRORS as err:  # say which, exit non-zero
             print(f"{getattr(make_node, '__name__', 'node')}: cannot start: {err}", file=sys.stderr, flush=True)
             raise SystemExit(2) from None
         refuse_parameter_changes(node)

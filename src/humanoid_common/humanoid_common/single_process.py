@@ -41,10 +41,9 @@ def component_class(package: str, executable: str) -> Any:
 def run(graph: Any) -> int:
     """Start every node of the graph here and spin until SIGINT/SIGTERM; the exit status."""
     import rclpy
-    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-    from humanoid_common.ros_io import refuse_parameter_changes
+    from humanoid_common.ros_io import CONFIGURATION_ERRORS, refuse_parameter_changes
     from humanoid_common.scheduling import raise_process_priority
 
     classes = [component_class(n.package, n.executable) for n in graph.nodes]  # before anything starts
@@ -66,8 +65,7 @@ def run(graph: Any) -> int:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (SystemExit, ValueError, FileNotFoundError, RuntimeError, InvalidParameterTypeException,
-            InvalidParameterValueException) as err:  # a configuration error, as run_node treats it
+    except (SystemExit, RuntimeError, *CONFIGURATION_ERRORS) as err:  # as run_node treats a configuration error
         print(f"single_process: a node could not start: {err}", file=sys.stderr)
         status = 1
     finally:

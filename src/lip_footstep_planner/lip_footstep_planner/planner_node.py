@@ -39,7 +39,7 @@ from humanoid_common.robot import load_robot_config
 from humanoid_common.ros_io import (
     Diagnostics,
     check_ranges,
-    declare,
+    declare_table,
     make_publisher,
     make_subscription,
     run_node,
@@ -108,8 +108,7 @@ class PlannerNode(ControlPathNode):
         """node_options: rclpy Node keywords (cli_args, context, parameter_overrides): the
         single-process graph and in-process tests."""
         super().__init__("footstep_planner", **node_options)
-        p = {name: declare(self, name, default, DESCRIPTIONS[name][0], lo=DESCRIPTIONS[name][1])
-             for name, default in PARAMETERS.items()}
+        p = declare_table(self, PARAMETERS, DESCRIPTIONS)
         self._validate(p)
         self.frame_id: str = p["frame_id"]
         robot = load_robot_config()  # T_s and w_hat: one definition, the robot's, that the policy was trained for

@@ -335,7 +335,7 @@ class BridgeCore:
             # Count silence from the state entry, so a freshly enabled motor gets motor_timeout.
             silent = [j for j in self._silent(now) if now - self._since > self.settings.motor_timeout]
             if silent:
-                self._enter(State.FAULT, now, "error", f"fault: no reply from {silent}, all motors damping")
+                self._fault_if_commanded(now, f"no reply from {silent}")
                 return
         if self.state is State.DISABLED:
             self._watch_disabled(now)

@@ -42,7 +42,6 @@ from typing import Any
 import numpy as np
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -161,9 +160,7 @@ class SimBridgeNode(Node):
         # dynamic typing: `-p sensor_rate:=1000` (an int) is fine; node_config_from_params
         # converts and validates every value and names the bad one (a range applies to a value
         # of its default's type: an int rate is checked by the validation alone)
-        return {name: ros_io.declare(self, name, default, PARAMETER_DESCRIPTIONS[name][0],
-                                     lo=PARAMETER_DESCRIPTIONS[name][1], dynamic_typing=True)
-                for name, default in PARAMETER_DEFAULTS.items()}
+        return ros_io.declare_table(self, PARAMETER_DEFAULTS, PARAMETER_DESCRIPTIONS, dynamic_typing=True)
 
     # --- timing -----------------------------------------------------------------------
     def _start_timing(self) -> None:
@@ -423,8 +420,7 @@ def main(args: list[str] | None = None) -> None:
     raised = raise_process_priority()  # before the DDS threads start: they inherit it
     try:
         node = SimBridgeNode()
-    except (ModelLoadError, ValueError, FileNotFoundError, InvalidParameterTypeException,
-            InvalidParameterValueException) as err:  # a configuration error: say which, exit non-zero
+    except (ModelLoadError, *ros_io.CONFIGURATION_ERRORS) as err:  # say which, exit non-zero
         print(f"sim_bridge: cannot start: {err}", file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(2)  # as ros_io.run_node

@@ -116,6 +116,7 @@ class PolicyNode(ControlPathNode):
         self._last_tick = -np.inf  # s, node clock
         self._rejected = 0
         self._last_warn = 0.0
+        self._max_stamp_lead = float(self.get_parameter("max_stamp_lead").value)  # s, read once: per input per tick
         self.pub_targets = ros_io.make_publisher(self, "joint_targets")
         self._targets_encoder = wire.joint_state_encoder(self.robot.joint_names, ("position",))
         self.pub_gated_cmd = self.create_publisher(Twist, "policy/cmd_vel", ros_io.writer_qos("cmd_vel"))
@@ -227,9 +228,10 @@ class PolicyNode(ControlPathNode):
         except (ValueError, KeyError, IndexError) as err:
             self._warn(f"rejected {topic}: {err}")
             return
-        lead, limit = stamp - self._now(), float(self.get_parameter("max_stamp_lead").value)
-        if lead > limit:  # a future sample would pass every age check: refused, the last valid kept
-            self._warn(f"rejected {topic}: stamped {lead:.3f} s ahead of the clock (max_stamp_lead {limit:g} s)")
+        lead = stamp - self._now()
+        if lead > self._max_stamp_lead:  # a future sample would pass every age check: refused, the last valid kept
+            self._warn(f"rejected {topic}: stamped {lead:.3f} s ahead of the clock "
+                       f"(max_stamp_lead {self._max_stamp_lead:g} s)")
             return
         self._latest[topic] = value
         self.inputs.received[topic] = stamp

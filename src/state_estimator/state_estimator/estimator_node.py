@@ -52,7 +52,7 @@ from humanoid_common.robot import load_robot_config
 from humanoid_common.ros_io import (
     Diagnostics,
     check_ranges,
-    declare,
+    declare_table,
     joint_vector,
     make_publisher,
     run_node,
@@ -257,15 +257,12 @@ class StateEstimatorNode(ControlPathNode):
 
     # --- parameters ----------------------------------------------------------------------
     def _declare_parameters(self) -> dict[str, float]:
-        def declared(name: str, default: Any) -> Any:
-            return declare(self, name, default, DESCRIPTIONS[name][0], lo=DESCRIPTIONS[name][1])
-
-        values = {name: float(declared(name, default)) for name, default in NODE_PARAMETERS.items()}
-        self._contact_point = str(declared("contact_point", "rolling"))
-        defaults = KalmanConfig()
-        kalman = {f.name: float(declared(f"kalman.{f.name}", float(getattr(defaults, f.name))))
-                  for f in KalmanConfig.__dataclass_fields__.values()}
-        values.update({f"kalman.{k}": v for k, v in kalman.items()})
+        kalman = KalmanConfig()
+        defaults = {**NODE_PARAMETERS, "contact_point": "rolling",
+                    **{f"kalman.{name}": float(getattr(kalman, name)) for name in KalmanConfig.__dataclass_fields__}}
+        declared = declare_table(self, defaults, DESCRIPTIONS)
+        self._contact_point = str(declared.pop("contact_point"))
+        values = {name: float(value) for name, value in declared.items()}
         for key, value in values.items():
             if not math.isfinite(value):
                 raise ValueError(f"parameter {key} must be finite, got {value}")
