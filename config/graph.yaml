@@ -10,6 +10,11 @@ state_source: estimator
 # sensors with the system clock and publishes no /clock (graph_demo.yaml, in lockstep, runs
 # the nodes on the simulator's /clock).
 use_sim_time: false
+# Every thread of every node process under SCHED_FIFO at this priority (Linux; root,
+# CAP_SYS_NICE or an rtprio limit, else nice -10 with a warning): ordinary processes and
+# the graph's own threads no longer preempt a hop or a bus cycle mid-way. 0: no FIFO.
+# Wall-clock graphs only (docs/real_time.md, "Scheduling").
+realtime_priority: 40
 namespace: ""
 nodes:
   - name: sim_bridge

@@ -3,7 +3,7 @@
 /**:
   ros__parameters:
     # gait and step pattern (paper Table I)
-    # T_s (step_duration) and w_hat (step_width) are the robot's: config/robot.yaml
+    # T_s (step_duration), w_hat (step_width) and the CoM offset are the robot's: config/robot.yaml
     replan_mode: every_tick      # every_tick (Sec. V-A-4, V-B: rough terrain, hardware) | step_start (training)
     offset_timing: step_start    # b_x, b_y of eq. 9 at dT = T_s (step_start) or at the current dT (remaining)
     # CoM height z_0 for omega_0 = sqrt(g / z_0)
@@ -11,7 +11,6 @@
     nominal_com_height: 0.58     # m
     min_com_height: 0.3          # m, clamp of the measured z_0
     max_com_height: 1.0          # m
-    com_offset: [0.0136, 0.0016, -0.0303]  # m, base frame: CoM - base origin at q_ref (robot model)
     # command
     min_speed: 0.2               # m/s: slower commands step in place
     max_speed: 2.0               # m/s: faster commands are clamped

@@ -36,25 +36,25 @@
     # m = J q (ankle motor = knee + ankle); the protocol position is
     # p = direction * gear_ratio * m + zero_offset (gear_ratio 1: the firmware reports
     # the output shaft). Ranges [lo, hi] are the firmware's for that motor type.
-    # torque_limit (N m, at the motor output) equals robot.yaml's effort column.
+    # The PD gains and torque limits are robot.yaml's (kp, kd, effort column), not here.
     motors:
-      right_hip_yaw:   {can_id: 1, bus: can0, direction: 1.0, zero_offset: 0.0, gear_ratio: 1.0, kp: 30.0, kd: 1.0, torque_limit: 34.0,
+      right_hip_yaw:   {can_id: 1, bus: can0, direction: 1.0, zero_offset: 0.0, gear_ratio: 1.0,
                         p_range: [-12.5, 12.5], v_range: [-65.0, 65.0], kp_range: [0.0, 500.0], kd_range: [0.0, 5.0], t_range: [-36.0, 36.0]}
-      right_hip_abad:  {can_id: 2, bus: can0, direction: 1.0, zero_offset: 0.0, gear_ratio: 1.0, kp: 30.0, kd: 1.0, torque_limit: 34.0,
+      right_hip_abad:  {can_id: 2, bus: can0, direction: 1.0, zero_offset: 0.0, gear_ratio: 1.0,
                         p_range: [-12.5, 12.5], v_range: [-65.0, 65.0], kp_range: [0.0, 500.0], kd_range: [0.0, 5.0], t_range: [-36.0, 36.0]}
-      right_hip_pitch: {can_id: 3, bus: can0, direction: 1.0, zero_offset: 0.0, gear_ratio: 1.0, kp: 30.0, kd: 1.0, torque_limit: 72.0,
+      right_hip_pitch: {can_id: 3, bus: can0, direction: 1.0, zero_offset: 0.0, gear_ratio: 1.0,
                         p_range: [-12.5, 12.5], v_range: [-65.0, 65.0], kp_range: [0.0, 500.0], kd_range: [0.0, 5.0], t_range: [-72.0, 72.0]}
-      right_knee:      {can_id: 1, bus: can1, direction: 1.0, zero_offset: 0.0, gear_ratio: 1.0, kp: 30.0, kd: 1.0, torque_limit: 144.0,
+      right_knee:      {can_id: 1, bus: can1, direction: 1.0, zero_offset: 0.0, gear_ratio: 1.0,
                         p_range: [-12.5, 12.5], v_range: [-65.0, 65.0], kp_range: [0.0, 500.0], kd_range: [0.0, 5.0], t_range: [-144.0, 144.0]}
-      right_ankle:     {can_id: 2, bus: can1, direction: 1.0, zero_offset: 0.0, gear_ratio: 1.0, kp: 30.0, kd: 1.0, torque_limit: 68.0,
+      right_ankle:     {can_id: 2, bus: can1, direction: 1.0, zero_offset: 0.0, gear_ratio: 1.0,
                         p_range: [-12.5, 12.5], v_range: [-65.0, 65.0], kp_range: [0.0, 500.0], kd_range: [0.0, 5.0], t_range: [-72.0, 72.0]}
-      left_hip_yaw:    {can_id: 1, bus: can2, direction: -1.0, zero_offset: 0.0, gear_ratio: 1.0, kp: 30.0, kd: 1.0, torque_limit: 34.0,
+      left_hip_yaw:    {can_id: 1, bus: can2, direction: -1.0, zero_offset: 0.0, gear_ratio: 1.0,
                         p_range: [-12.5, 12.5], v_range: [-65.0, 65.0], kp_range: [0.0, 500.0], kd_range: [0.0, 5.0], t_range: [-36.0, 36.0]}
-      left_hip_abad:   {can_id: 2, bus: can2, direction: -1.0, zero_offset: 0.0, gear_ratio: 1.0, kp: 30.0, kd: 1.0, torque_limit: 34.0,
+      left_hip_abad:   {can_id: 2, bus: can2, direction: -1.0, zero_offset: 0.0, gear_ratio: 1.0,
                         p_range: [-12.5, 12.5], v_range: [-65.0, 65.0], kp_range: [0.0, 500.0], kd_range: [0.0, 5.0], t_range: [-36.0, 36.0]}
-      left_hip_pitch:  {can_id: 3, bus: can2, direction: -1.0, zero_offset: 0.0, gear_ratio: 1.0, kp: 30.0, kd: 1.0, torque_limit: 72.0,
+      left_hip_pitch:  {can_id: 3, bus: can2, direction: -1.0, zero_offset: 0.0, gear_ratio: 1.0,
                         p_range: [-12.5, 12.5], v_range: [-65.0, 65.0], kp_range: [0.0, 500.0], kd_range: [0.0, 5.0], t_range: [-72.0, 72.0]}
-      left_knee:       {can_id: 1, bus: can3, direction: -1.0, zero_offset: 0.0, gear_ratio: 1.0, kp: 30.0, kd: 1.0, torque_limit: 144.0,
+      left_knee:       {can_id: 1, bus: can3, direction: -1.0, zero_offset: 0.0, gear_ratio: 1.0,
                         p_range: [-12.5, 12.5], v_range: [-65.0, 65.0], kp_range: [0.0, 500.0], kd_range: [0.0, 5.0], t_range: [-144.0, 144.0]}
-      left_ankle:      {can_id: 2, bus: can3, direction: -1.0, zero_offset: 0.0, gear_ratio: 1.0, kp: 30.0, kd: 1.0, torque_limit: 68.0,
+      left_ankle:      {can_id: 2, bus: can3, direction: -1.0, zero_offset: 0.0, gear_ratio: 1.0,
                         p_range: [-12.5, 12.5], v_range: [-65.0, 65.0], kp_range: [0.0, 500.0], kd_range: [0.0, 5.0], t_range: [-72.0, 72.0]}

@@ -24,7 +24,8 @@ kd: 1.0
 # Knee-ankle transmission: motor = J q with J[ankle, knee] = 1 (ankle motor angle =
 # knee + ankle). "motor_space_pd" = the PD above runs on motor angles (as the paper's
 # code and the hardware do). Equivalent joint-space knee/ankle stiffness:
-# J^T Kp J = [[60, 30], [30, 30]], damping [[2, 1], [1, 1]].
+# J^T Kp J = [[60, 30], [30, 30]], damping [[2, 1], [1, 1]]. The MJCF repeats the gains,
+# the torque limits and J (its fixed ankle tendons): building a model checks them.
 transmission: motor_space_pd
 
 # Rates (paper Fig. 3): policy and planner at 100 Hz, PD at 1 kHz.
@@ -34,4 +35,8 @@ physics_dt: 0.001
 # Gait and step planner (paper Table I).
 step_duration: 0.35
 step_width: 0.3
+# Whole-body CoM minus the base origin at q_ref, base frame (m): the planner's CoM is the
+# base origin plus this, rotated (geometry.rigid_offset_com); checked against the model
+# wherever the model is built (within COM_OFFSET_TOLERANCE).
+com_offset: [0.0136, 0.0016, -0.0303]
 base_height: 0.62

@@ -30,6 +30,7 @@ setup(
             "teleop_keyboard = humanoid_common.teleop_keyboard:main",
             "bag_record = humanoid_common.bag_record:main",
             "bag_play = humanoid_common.bag_play:main",
+            "bag_recover = humanoid_common.bag_recover:main",
             "walk_demo = humanoid_common.walk_demo:main",
         ],
     },

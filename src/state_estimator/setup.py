@@ -24,6 +24,7 @@ setup(
     entry_points={
         "console_scripts": [
             "state_estimator = state_estimator.estimator_node:main",
+            "state_estimator_replay = state_estimator.replay:main",
         ],
     },
 )

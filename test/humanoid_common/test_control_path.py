@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -102,15 +99,3 @@ def test_the_trigger_loop_calls_the_handler_per_message_under_the_lock_and_idles
     assert loop.error is None
     with pytest.raises(ValueError, match="idle_period"):
         TriggerLoop(node, [(reader, handler)], lock, "bad", idle_period=0.0)
-
-
-def test_the_process_priority_is_raised_where_allowed_and_refused_with_a_reason_elsewhere() -> None:
-    """In a child process (the test run keeps its own priority): as root the nice value
-    becomes CONTROL_NICE; otherwise the call reports False."""
-    code = ("import os, logging; from humanoid_common import scheduling as s; "
-            "ok = s.raise_process_priority(logging.getLogger('x')); print(ok, os.getpriority(os.PRIO_PROCESS, 0))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}).stdout.split()
-    from humanoid_common.scheduling import CONTROL_NICE
-
-    assert out == (["True", str(CONTROL_NICE)] if os.geteuid() == 0 else ["False", out[1]])

@@ -8,6 +8,7 @@ import pytest
 
 from humanoid_common.graph import GraphError, load_graph, validate_executables
 from humanoid_common.launcher import parse_overrides
+from humanoid_common.scheduling import RT_PRIORITY_ENV
 
 
 def _write(tmp_path: Path, body: str) -> Path:
@@ -53,6 +54,19 @@ def test_missing_keys_and_param_files_are_named(tmp_path: Path) -> None:
         load_graph(_write(tmp_path, "nodes:\n  - {name: a, package: p, executable: e, params: [missing.yaml]}\n"))
     with pytest.raises(GraphError, match="unknown node"):
         load_graph(_write(tmp_path, "nodes: []\n"), overrides={"x": {"a": 1}})
+
+
+def test_realtime_priority_reaches_every_node_of_a_wall_clock_graph_only(tmp_path: Path) -> None:
+    node = "nodes:\n  - {name: a, package: p, executable: e}\n"
+    assert load_graph().realtime_priority > 0  # the default graph runs in real time
+    assert load_graph(_write(tmp_path, "realtime_priority: 25\n" + node)).node_environment() == {
+        RT_PRIORITY_ENV: "25"}
+    assert load_graph(_write(tmp_path, node)).node_environment() == {}
+    for value in ("-1", "50", "high", "true", "2.5"):
+        with pytest.raises(GraphError, match="realtime_priority must be an integer"):
+            load_graph(_write(tmp_path, f"realtime_priority: {value}\n" + node))
+    with pytest.raises(GraphError, match="wall clock"):
+        load_graph(_write(tmp_path, "use_sim_time: true\nrealtime_priority: 25\n" + node))
 
 
 def test_parse_overrides() -> None:

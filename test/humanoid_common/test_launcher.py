@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -13,9 +14,9 @@ import pytest
 from humanoid_common.testing import ros_env
 
 
-def _graph(tmp_path: Path, nodes: str) -> Path:
+def _graph(tmp_path: Path, nodes: str, head: str = "") -> Path:
     path = tmp_path / "graph.yaml"
-    path.write_text("use_sim_time: false\nnodes:\n" + nodes)
+    path.write_text(head + "use_sim_time: false\nnodes:\n" + nodes)
     return path
 
 
@@ -28,19 +29,22 @@ def _launch(graph: Path, domain_id: int) -> subprocess.Popen:
 
 @pytest.mark.ros
 def test_launcher_streams_named_logs_and_stops_cleanly_on_sigint(tmp_path: Path, domain_id: int) -> None:
-    graph = _graph(tmp_path, "  - {name: est, package: state_estimator, executable: state_estimator}\n")
+    """The node also runs under the graph's realtime_priority and says so in its log."""
+    graph = _graph(tmp_path, "  - {name: est, package: state_estimator, executable: state_estimator}\n",
+                   "realtime_priority: 20\n")
     proc = _launch(graph, domain_id)
     deadline = time.monotonic() + 60
     lines = []
     while time.monotonic() < deadline:
         line = proc.stdout.readline()
         lines.append(line)
-        if line.startswith("[est"):
+        if line.startswith("[est") and ("scheduling" in line or "refused" in line):
             break
     proc.send_signal(signal.SIGINT)
     out, _ = proc.communicate(timeout=20)
-    assert any(line.startswith("[est") for line in lines), "".join(lines)
-    assert proc.returncode == 0, "".join(lines) + out
+    log = "".join(lines)
+    assert ("scheduling: SCHED_FIFO 20" if os.geteuid() == 0 else "SCHED_FIFO 20 refused") in log, log
+    assert proc.returncode == 0, log + out
 
 
 @pytest.mark.ros

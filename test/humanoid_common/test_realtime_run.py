@@ -30,19 +30,23 @@ def test_walk_script_stands_walks_turns_left_and_stops() -> None:
 @pytest.mark.realtime
 @pytest.mark.skipif(not WALK_POLICY.is_file(), reason="no walking policy committed")
 def test_the_default_graph_walks_20_s_in_real_time(tmp_path: Path) -> None:
-    """Run with `python -m pytest -m realtime` on an otherwise idle machine; the default run
-    leaves it out. It measures the machine as much as the code: the graph takes 1.1-1.3 of
-    this VM's 2 cores, and a stall of 40 ms in one node trips it (2026-12-22: 6 of 7 runs
-    passed, the seventh, inside the full suite, tripped on a 52 ms old desired_steps).
+    """Run with `python -m pytest -m realtime`; the default run leaves it out. The graph runs
+    under SCHED_FIFO (config/graph.yaml's realtime_priority), so the test process beside it
+    does not preempt a hop; without permission for FIFO (not root) it runs at nice -10 and
+    measures the machine as much as the code. 2026-12-22: 7 of 8 runs passed (5 from a fresh
+    clone, 2 inside the full suite); the eighth, inside the suite, fell after the release and
+    before the window with no trip of the policy (its log was lost with the test's tmp dir,
+    so a failure now prints the log's tail).
 
     No lockstep: the simulator runs on the wall clock and every node must keep up. The
     policy ticks once per control period (>= 95 Hz over the window), nothing trips to
     damping (the 50 ms input-age limit and the 100 ms target watchdog as configured), the
     robot does not fall, and it covers most of the commanded path (scaled script: 5 s at
     0.5 m/s, 5 s at 1.0 m/s, 5 s turning at 0.5 m/s: 10 m)."""
-    report = run_graph(next_domain_id(), 20.0, log=tmp_path / "launch.log")
+    log = tmp_path / "launch.log"
+    report = run_graph(next_domain_id(), 20.0, log=log)
     print("\n".join(report.lines()))
-    assert report.trips == [], report.trips
+    assert report.trips == [], f"{report.trips}\n{log.read_text()[-6000:]}"
     assert not report.fell
     assert report.tick_rate >= 95.0, report.lines()
     assert report.distance > 7.0, report.lines()

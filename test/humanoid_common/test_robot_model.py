@@ -116,3 +116,56 @@ def test_a_joint_table_that_does_not_match_the_model_is_refused_at_load(tmp_path
     with pytest.raises(ValueError, match="step_duration must be finite and > 0"):
         load_robot_config(_robot_yaml(tmp_path, lambda raw: raw.update(step_duration=-0.35)))
     assert load_robot_config(_robot_yaml(tmp_path, lambda raw: None)).joint_names == ROBOT.joint_names
+
+
+def test_the_model_s_actuators_are_robot_yaml_s_motor_pd_and_a_drifted_gain_is_named(
+        model: mujoco.MjModel) -> None:
+    """Kp = 30, Kd = 1 per motor, torque within the effort column (robot.yaml): the MJCF
+    repeats them, so building a model checks them; a changed copy is refused naming both."""
+    from dataclasses import replace
+
+    from humanoid_common.robot import check_model_actuators
+
+    robot = load_robot_config()
+    check_model_actuators(model, robot, "mit_humanoid.xml")  # the committed model agrees
+    with pytest.raises(ValueError, match=r"right_hip_yaw_motor kp 30 differs from robot.yaml's 40"):
+        check_model_actuators(model, replace(robot, kp=40.0), "mit_humanoid.xml")
+    with pytest.raises(ValueError, match=r"right_hip_yaw_motor kd \(kv\) 1 differs from robot.yaml's 2"):
+        check_model_actuators(model, replace(robot, kd=2.0), "mit_humanoid.xml")
+    effort = robot.effort_limit.copy()
+    effort[3] = 150.0
+    with pytest.raises(ValueError, match=r"right_knee_motor force range 144 differs from robot.yaml's 150"):
+        check_model_actuators(model, replace(robot, effort_limit=effort), "mit_humanoid.xml")
+
+
+def test_robot_yaml_s_com_offset_is_the_model_s_and_a_drifted_one_is_named(model: mujoco.MjModel) -> None:
+    from dataclasses import replace
+
+    from humanoid_common.robot import check_model_com
+
+    robot = load_robot_config()
+    check_model_com(model, robot, "mit_humanoid.xml")
+    with pytest.raises(ValueError, match=r"CoM offset at q_ref \[0\.0136, 0\.0016, -0\.030\d\] m differs from "
+                                         r"robot.yaml's com_offset \[0\.0, 0\.0, 0\.0\]"):
+        check_model_com(model, replace(robot, com_offset=np.zeros(3)), "mit_humanoid.xml")
+
+
+def test_the_model_s_knee_ankle_transmission_is_robot_yaml_s(model: mujoco.MjModel) -> None:
+    """The ankle motor drives knee + ankle (the MJCF's fixed tendon, J[ankle, knee] = 1);
+    the check refuses a model whose tendon is another (here: the knee left out)."""
+    from humanoid_common.robot import check_model_actuators, model_motor_from_joint
+
+    robot = load_robot_config()
+    jac = model_motor_from_joint(model, robot.joint_names)
+    knee, ankle = robot.joint_names.index("right_knee"), robot.joint_names.index("right_ankle")
+    assert jac[ankle, knee] == 1.0 and jac[ankle, ankle] == 1.0 and jac[knee].tolist() == np.eye(10)[knee].tolist()
+    np.testing.assert_array_equal(jac, robot.motor_from_joint)
+    drifted = mujoco.MjModel.from_xml_path(str(robot.model_path))
+    tendon = drifted.tendon("right_ankle_motor").id
+    start = int(drifted.tendon_adr[tendon])
+    knee_wrap = next(w for w in range(start, start + int(drifted.tendon_num[tendon]))
+                     if drifted.wrap_objid[w] == drifted.joint("right_knee").id)
+    drifted.wrap_prm[knee_wrap] = 0.0
+    with pytest.raises(ValueError, match=r"transmission differs from robot.yaml's motor_space_pd for the motors of "
+                                         r"\['right_ankle'\]"):
+        check_model_actuators(drifted, robot, "drifted.xml")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 import time
 from typing import Any
 
@@ -14,7 +15,7 @@ from nav_msgs.msg import Odometry
 from rclpy.time import Time
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension
 
-from humanoid_common import contract
+from humanoid_common import contract, wire
 from humanoid_common.bag_qos import RECORD_DEPTH
 from humanoid_common.ros_io import make_publisher, make_subscription, stamp_to_sec
 
@@ -69,6 +70,9 @@ class Harness:
             self.probe.wait_for_subscribers(name)
         for name in ("desired_steps", "gait_phase", "planner/markers"):
             self.probe.wait_for_publishers(name)
+
+    def first(self, name: str) -> Any:
+        return next((m for n, m in self.received if n == name), None)
 
     def latest(self, name: str) -> Any:
         return next((m for n, m in reversed(self.received) if n == name), None)
@@ -288,3 +292,47 @@ def test_an_odom_stamped_ahead_of_the_clock_is_refused_and_never_planned_at(star
     latest = clock.now().nanoseconds * 1e-9
     stamps = [contract.decode_gait_phase(m.data)["stamp"] for n, m in harness.received if n == "gait_phase"]
     assert max(stamps) <= latest, "a tick was planned at the future odom's stamp"
+
+
+def test_the_reported_counts_match_the_messages_published_between_two_reports(start_node: Any,
+                                                                              harness: Harness) -> None:
+    """The 1 Hz `published/<topic>` counts are the node's, with the stamp of the last message
+    each covers: between two reports the probe (reliable, deep) received exactly the
+    difference, counted by stamp. Two reports rather than one, because what the node
+    published before the probe's subscription matched never reached the probe."""
+    from humanoid_common.publish_counts import REPORT_MESSAGE, parse_published
+
+    node = start_node("lip_footstep_planner", "footstep_planner")
+    harness.connect()
+    harness.wait_for("desired_steps")
+
+    def reports() -> list[dict[str, Any]]:
+        return [parse_published({kv.key: kv.value for kv in s.values})
+                for s in harness.diagnostics_with(REPORT_MESSAGE)]
+
+    def walking_reports() -> list[dict[str, Any]]:  # reports after the first message reached the probe
+        if harness.first("gait_phase") is None:  # published after desired_steps: may not be here yet
+            return []
+        first = {t: stamp_ns(harness.first(t)) for t in ("desired_steps", "gait_phase")}
+        return [r for r in reports() if all(r[t].last_stamp_ns >= first[t] for t in first)]
+
+    harness.probe.spin_until(lambda: len(walking_reports()) >= 3, 10.0, "three count reports while planning")
+    first, last = walking_reports()[0], walking_reports()[-1]
+    for topic in ("desired_steps", "gait_phase"):
+        stamps = [stamp_ns(m) for n, m in harness.received if n == topic]
+        between = [s for s in stamps if first[topic].last_stamp_ns < s <= last[topic].last_stamp_ns]
+        assert last[topic].count - first[topic].count >= 150  # 100 Hz over two reports or more
+        assert len(between) == last[topic].count - first[topic].count, topic
+    assert node.stop() == 0
+    counts = re.search(r"published in all: desired_steps (\d+), gait_phase (\d+)", node.log_path.read_text())
+    assert counts is not None, node.log_path.read_text()
+    assert int(counts.group(1)) >= last["desired_steps"].count and int(counts.group(2)) >= last["gait_phase"].count
+
+
+def stamp_ns(msg: Any) -> int:
+    """A message's stamp (ns): its header's, or the gait phase's `stamp` field."""
+    if hasattr(msg, "header"):
+        return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    seconds = contract.decode_gait_phase(msg.data, msg.layout.dim[0].label)["stamp"]
+    sec, nanosec = wire.stamp_fields(seconds)
+    return sec * 1_000_000_000 + nanosec

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -87,9 +88,10 @@ def _write(tmp_path: Path, params: dict) -> Path:
         ("right_knee", {"can_id": 2}, "share CAN id"),
         ("right_knee", {"bus": "can9"}, "bus 'can9'"),
         ("right_knee", {"direction": 0.5}, "direction"),
-        ("right_knee", {"torque_limit": 500.0}, "torque_limit"),
         ("right_knee", {"t_range": [1.0]}, "t_range"),
-        ("right_knee", {"kp": 900.0}, "kp outside"),
+        # the robot's facts have one home: a copy in the motor map is refused, naming both values
+        ("right_knee", {"torque_limit": 500.0}, r"torque_limit 500.0 belongs to robot.yaml \(which says 144\)"),
+        ("right_knee", {"kp": 30.0}, r"kp 30.0 belongs to robot.yaml \(which says 30\)"),
     ],
 )
 def test_bad_entries_are_rejected_naming_them(tmp_path: Path, joint: str, change: dict, message: str) -> None:
@@ -97,6 +99,17 @@ def test_bad_entries_are_rejected_naming_them(tmp_path: Path, joint: str, change
     params["motors"][joint].update(change)
     with pytest.raises(ValueError, match=message):
         load_motor_map(_write(tmp_path, params), ROBOT)
+
+
+def test_robot_gains_and_limits_outside_a_motor_s_protocol_ranges_are_refused(tmp_path: Path) -> None:
+    """The motor map takes kp, kd and the torque limit from robot.yaml, and checks them
+    against each motor's firmware ranges (kp 0..500, t +/-144 for the knee)."""
+    with pytest.raises(ValueError, match=r"robot.yaml's kp 900 outside kp_range"):
+        load_motor_map(None, replace(ROBOT, kp=900.0))
+    effort = ROBOT.effort_limit.copy()
+    effort[RK] = 500.0
+    with pytest.raises(ValueError, match=r"motors.right_knee: robot.yaml's torque limit 500.0"):
+        load_motor_map(None, replace(ROBOT, effort_limit=effort))
 
 
 def test_missing_joint_is_rejected(tmp_path: Path) -> None:

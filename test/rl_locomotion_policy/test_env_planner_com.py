@@ -6,11 +6,11 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-import yaml
 
 from humanoid_common.geometry import rigid_offset_com, rotate
+from humanoid_common.parameter_file import read_parameter_file
 from humanoid_common.paths import config_dir
-from humanoid_common.robot import load_robot_config
+from humanoid_common.robot import COM_OFFSET_TOLERANCE, load_robot_config
 from lip_footstep_planner.planner_node import PARAMETERS
 from rl_locomotion_policy.env import StepTrackingEnv
 from rl_locomotion_policy.env_config import EnvConfig
@@ -23,13 +23,15 @@ def _env(**changes: object) -> StepTrackingEnv:
     return StepTrackingEnv(cfg, ROBOT)
 
 
-def test_the_planner_nodes_com_offset_is_the_models_com_at_q_ref() -> None:
+def test_the_planners_com_offset_is_robot_yaml_s_and_the_model_s_com_at_q_ref() -> None:
+    """One truth: robot.yaml's com_offset, which the deployed planner and training both use,
+    is the model's CoM at q_ref; the planner has no parameter of its own for it."""
     env = _env()
     model = env.com_offset_at_q_ref()
     env.close()
-    node_yaml = yaml.safe_load((config_dir() / "lip_footstep_planner.yaml").read_text())
-    assert np.abs(np.asarray(PARAMETERS["com_offset"]) - model).max() < 5e-4
-    assert np.abs(np.asarray(node_yaml["/**"]["ros__parameters"]["com_offset"]) - model).max() < 5e-4
+    assert np.abs(ROBOT.com_offset - model).max() < COM_OFFSET_TOLERANCE
+    assert "com_offset" not in PARAMETERS
+    assert "com_offset" not in read_parameter_file(config_dir() / "lip_footstep_planner.yaml", "footstep_planner")
 
 
 def test_training_plans_with_the_rigid_offset_com() -> None:

@@ -137,3 +137,27 @@ def test_an_odom_with_an_implausible_twist_is_refused() -> None:
     odom.twist.twist.linear.y = 60.0
     with pytest.raises(ValueError, match="implausible base speed"):
         odom_arrays(odom)
+
+
+@pytest.mark.ros
+def test_the_joint_targets_count_is_reported_once_a_second_and_logged_at_shutdown(start_node, probe) -> None:  # type: ignore[no-untyped-def]
+    """Without inputs the policy publishes no targets: the count stays 0 on every report,
+    and the reports come at about 1 Hz (the figure a bag of a run is checked against)."""
+    from humanoid_common.publish_counts import REPORT_MESSAGE, Published, parse_published
+    from humanoid_common.ros_io import make_subscription
+
+    reports: list[tuple[float, dict[str, Published]]] = []
+
+    def on_diagnostics(msg) -> None:  # type: ignore[no-untyped-def]
+        for status in msg.status:
+            if status.hardware_id == "policy" and status.message == REPORT_MESSAGE:
+                reports.append((time.monotonic(), parse_published({kv.key: kv.value for kv in status.values})))
+
+    make_subscription(probe.node, "diagnostics", on_diagnostics, depth=100)
+    node = start_node("rl_locomotion_policy", "policy", ros_args=["-p", "autostart:=none"])
+    probe.spin_until(lambda: len(reports) >= 3, 60.0, "three count reports from the policy")
+    assert all(counts == {"joint_targets": Published(0, 0)} for _, counts in reports), reports
+    assert 1.5 < reports[2][0] - reports[0][0] < 3.0  # two 1 s periods, with delivery jitter
+    status = node.stop()
+    assert status == 0, node.log_path.read_text()[-3000:]  # a shutdown that does not exit cleanly says why
+    assert "policy: published in all: joint_targets 0" in node.log_path.read_text()

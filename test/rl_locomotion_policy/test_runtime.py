@@ -102,6 +102,7 @@ def test_one_fallen_estimate_holds_the_last_targets_and_only_a_confirmed_fall_tr
     held = rt.step(tilted, 1.0)
     assert held.transition is None and rt.mode is Mode.WALKING
     np.testing.assert_array_equal(held.q_des, sent)
+    assert held.held is not None and "tilt" in held.held and "1 of 3 ticks" in held.held  # the log says why
     assert len(policy.seen) == 1  # the outlier never reached the network
     assert rt.step(_inputs(), 1.0).q_des is not None  # upright again: the count starts over
     decisions = [rt.step(tilted, 1.0) for _ in range(3)]

@@ -248,8 +248,8 @@ def test_odom_goes_out_once_per_control_period(domain_id: int, rate: float, publ
             est.imu(t)
         corrected = published if published is not None else stamps
         assert sorted(est.odom) == corrected
-        assert est.node._estimator.updates == len(corrected)
-        assert est.node._estimator.propagations == len(stamps) - len(corrected)
+        assert est.node.pipeline.estimator.updates == len(corrected)
+        assert est.node.pipeline.estimator.propagations == len(stamps) - len(corrected)
     finally:
         est.close()
 
@@ -309,8 +309,8 @@ def test_one_imu_sample_tilted_60_degrees_is_refused_and_a_persisting_jump_is_ta
             est.joints(t, ROBOT.q_ref)
             est.imu(t, roll=tilt)
         assert est.node.rejects.counts == {"imu.implausible_jump": 2}  # only its first sample
-        assert est.node._last is not None
-        w, x = est.node._last.orientation[:2]
+        assert est.node.pipeline.last is not None
+        w, x = est.node.pipeline.last.orientation[:2]
         assert 2.0 * math.atan2(x, w) == pytest.approx(tilt, abs=1e-9)
     finally:
         est.close()

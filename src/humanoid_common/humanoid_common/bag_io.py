@@ -100,6 +100,21 @@ class BagWriter:
         self._writer.write(self._connections[topic], int(log_time_ns), data)
         self.counts[topic] += 1
 
+    def flush(self) -> int:
+        """Make everything written so far survive a crash of this process (SIGKILL): the
+        pending MCAP chunk, with the schema and channel records it holds, goes to the file
+        (bag_recover reads such a file back). The number of messages on disk. sqlite3 bags
+        are left to the database (rosbags commits them at close).
+
+        rosbags' MCAP writer buffers a chunk of 1 MB in memory and writes the summary at
+        close; its storage object is not public API, so this uses the pinned rosbags
+        (constraints.txt) as it is, and test_bag_recover checks it."""
+        storage = getattr(self._writer, "storage", None)
+        if hasattr(storage, "close_chunk") and storage.chunk.bio.tell() > 0:
+            storage.close_chunk()
+            storage.bio.flush()
+        return sum(self.counts.values())
+
     def set_custom_data(self, key: str, value: str) -> None:
         """A key-value pair in the bag's metadata.yaml (rosbag2 custom_data)."""
         self._writer.set_custom_data(key, value)
@@ -120,9 +135,15 @@ class BagTopic:
 
 
 def open_reader(path: Path) -> Reader:
-    """An opened rosbags Reader; BagError saying what is wrong with the path otherwise."""
+    """An opened rosbags Reader; BagError saying what is wrong with the path otherwise. A bag
+    whose recorder died before closing it is recovered first (bag_recover: a complete copy
+    beside it, `<bag>.recovered`, holding every message up to the recorder's last flush)."""
+    from humanoid_common.bag_recover import crashed_mcap, recover
+
     if not path.exists():
         raise BagError(f"bag {path} does not exist")
+    if path.is_dir() and crashed_mcap(path) is not None:
+        path = recover(path)
     if path.is_dir() and not (path / "metadata.yaml").is_file():
         raise BagError(f"{path} is not a rosbag2 directory (no metadata.yaml; was the recording finalised?)")
     try:

@@ -28,7 +28,9 @@ from pathlib import Path
 
 from humanoid_common.bag_gaps import GapCount, stamp_reader
 from humanoid_common.bag_io import DEFAULT_STORAGE, STORAGES, BagError, BagWriter
+from humanoid_common.scheduling import current_scheduling, raise_process_priority
 
+FLUSH_PERIOD = 1.0  # s: what a killed recorder can lose at most (BagWriter.flush)
 DRAIN_S = 0.3  # after a stop request, keep taking already-received messages this long
 FIRST_MESSAGE = "bag_record: first message on"  # printed once per topic
 
@@ -164,8 +166,12 @@ def record(recorder: Recorder, stop: threading.Event) -> None:
 
     executor = SingleThreadedExecutor(context=recorder.node.context)
     executor.add_node(recorder.node)
+    next_flush = time.monotonic() + FLUSH_PERIOD
     while not stop.is_set():
         executor.spin_once(timeout_sec=0.1)
+        if time.monotonic() >= next_flush:  # a crash loses at most the last FLUSH_PERIOD (bag_recover)
+            recorder.writer.flush()
+            next_flush += FLUSH_PERIOD
     end = time.monotonic() + DRAIN_S
     while time.monotonic() < end:
         executor.spin_once(timeout_sec=0.02)
@@ -205,6 +211,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         print(f"bag_record: writing {args.storage} bag {args.output}; Ctrl-C to stop", flush=True)
         recorder = Recorder(writer, args.topics, args.exclude, args.discovery_period)
+        # beside a real-time graph the recorder needs a priority too, or the FIFO nodes leave it
+        # too little CPU to take the sensor samples before the next replace them (best effort):
+        # HUMANOID_RT_PRIORITY below the graph's (docs/rosbags.md); nice -10 without one
+        problem = raise_process_priority()
+        print(f"bag_record: {problem or 'scheduling: ' + current_scheduling()}", flush=True)
         record(recorder, stop)
     finally:
         if recorder is not None:

@@ -10,6 +10,9 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
 
 # --- frames (REP-103/105) ---------------------------------------------------------------
 FRAME_ODOM = "odom"
@@ -158,3 +161,30 @@ def decode_height_map_label(label: str) -> tuple[str, float, float]:
         return axis, float(origin.split("=")[1]), float(resolution.split("=")[1])
     except (ValueError, IndexError) as err:
         raise ValueError(f"malformed height map dimension label {label!r}") from err
+
+
+def joint_vector(
+    msg: Any, field: str, index_of: dict[str, int], size: int
+) -> np.ndarray:
+    """Map a sensor_msgs/JointState field onto the joint order by name (an rclpy message or
+    humanoid_common.wire's decoded one).
+
+    Raises ValueError naming the problem: unknown or missing joints, a field whose
+    length differs from the names, or a non-finite value.
+    """
+    values: Sequence[float] = getattr(msg, field)
+    if len(values) != len(msg.name):
+        raise ValueError(f"{field} has {len(values)} values for {len(msg.name)} names")
+    index = [index_of.get(name, -1) for name in msg.name]
+    if -1 in index:
+        raise ValueError(f"unknown joint name(s) {[n for n in msg.name if n not in index_of]}")
+    if len(set(index)) != len(index):
+        raise ValueError("duplicate joint names")
+    out = np.full(size, np.nan)
+    out[index] = np.asarray(values, dtype=np.float64)
+    if np.isnan(out).any():
+        missing = [n for n, i in index_of.items() if math.isnan(out[i])]
+        raise ValueError(f"missing or NaN joint value(s) for {missing}")
+    if not np.all(np.isfinite(out)):
+        raise ValueError(f"non-finite {field} value")
+    return out

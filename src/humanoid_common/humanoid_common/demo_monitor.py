@@ -20,7 +20,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
-from humanoid_common import contract, ros_io
+from humanoid_common import contract, publish_counts, ros_io
 from humanoid_common.geometry import gravity_fall_reason, projected_gravity
 
 # reader queue of every recorded topic: a loaded monitor falls behind the lockstep loop for
@@ -84,7 +84,7 @@ class DemoMonitor:
         for topic, handler in handlers.items():
             ros_io.make_subscription(self.node, topic, lambda msg, t=topic, h=handler: self._count(t, h, msg),
                                      depth=RECORD_DEPTH)
-        self._clients = {name: self.node.create_client(Trigger, f"policy/{name}") for name in ("stand", "walk")}
+        self._clients: dict[str, Any] = {}
 
     # --- spinning -------------------------------------------------------------------------
     def spin_for(self, seconds: float) -> None:
@@ -103,12 +103,18 @@ class DemoMonitor:
 
     def request(self, name: str, timeout: float = 10.0) -> tuple[bool, str]:
         """Call policy/<name>; (success, message), (False, why) if no answer."""
-        client = self._clients[name]
+        return self.call(f"policy/{name}", timeout)
+
+    def call(self, service: str, timeout: float = 10.0) -> tuple[bool, str]:
+        """Call a std_srvs/Trigger service; (success, message), (False, why) if no answer."""
+        if service not in self._clients:
+            self._clients[service] = self.node.create_client(Trigger, service)
+        client = self._clients[service]
         if not self.spin_until(client.service_is_ready, timeout):
-            return False, f"service policy/{name} not available after {timeout:.0f} s"
+            return False, f"service {service} not available after {timeout:.0f} s"
         future = client.call_async(Trigger.Request())
         if not self.spin_until(future.done, timeout):
-            return False, f"no answer from policy/{name} after {timeout:.0f} s"
+            return False, f"no answer from {service} after {timeout:.0f} s"
         result = future.result()
         return bool(result.success), str(result.message)
 
@@ -172,8 +178,8 @@ class DemoMonitor:
 
     def _on_diag(self, msg: Any) -> None:
         for status in msg.status:
-            if status.name.endswith("summary"):
-                continue  # the estimator's 1 Hz summary: not an event
+            if status.name.endswith(("summary", f": {publish_counts.COMPONENT}")):
+                continue  # the 1 Hz summaries (estimator, publish counts): not events
             values = {kv.key: kv.value for kv in status.values}
             t = self.sim_time if self.sim_time is not None else math.nan
             self.rec.events.append((t, status.hardware_id, status.message))

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from humanoid_common import contract
 from humanoid_common.bag_gaps import missing_of, recorded_gap_lines
 from humanoid_common.demo_monitor import Recording
 
@@ -142,7 +143,7 @@ def _plots(out: Path, rec: Recording, t0: float) -> list[str]:
     files.append(_save(fig, out / "steps.png"))
 
     fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
-    for k, name in enumerate(("right", "left")):
+    for k, name in enumerate(contract.FEET):
         ax = axes[k]
         if len(gait):
             ax.step(gait[:, 0] - t0, gait[:, 5 + k], where="post", label="scheduled stance")

@@ -13,6 +13,7 @@ from pathlib import Path
 import yaml
 
 from humanoid_common.paths import config_dir
+from humanoid_common.scheduling import MAX_RT_PRIORITY, RT_PRIORITY_ENV
 
 BRIDGES = ("sim", "can")
 STATE_SOURCES = ("estimator", "ground_truth")
@@ -69,6 +70,12 @@ class Graph:
     nodes: tuple[NodeSpec, ...]
     use_sim_time: bool
     namespace: str
+    # SCHED_FIFO priority of every node process (humanoid_common.scheduling); 0: none
+    realtime_priority: int = 0
+
+    def node_environment(self) -> dict[str, str]:
+        """What every node process gets in its environment beside the launcher's own."""
+        return {RT_PRIORITY_ENV: str(self.realtime_priority)} if self.realtime_priority else {}
 
 
 class GraphError(ValueError):
@@ -129,11 +136,23 @@ def load_graph(
     names = [n.name for n in nodes]
     if len(set(names)) != len(names):
         raise GraphError(f"{path}: duplicate node names in {names}")
+    use_sim_time = _graph_sim_time(raw.get("use_sim_time", False), bridge, path)
     return Graph(
         nodes=tuple(nodes),
-        use_sim_time=_graph_sim_time(raw.get("use_sim_time", False), bridge, path),
+        use_sim_time=use_sim_time,
         namespace=str(raw.get("namespace", "")),
+        realtime_priority=_realtime_priority(raw.get("realtime_priority", 0), use_sim_time, path),
     )
+
+
+def _realtime_priority(value: object, use_sim_time: bool, path: Path) -> int:
+    """realtime_priority: an integer 0..MAX_RT_PRIORITY, for a graph on the wall clock only
+    (a lockstep simulator steps as fast as it can: under SCHED_FIFO it would starve the machine)."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= MAX_RT_PRIORITY:
+        raise GraphError(f"{path}: realtime_priority must be an integer 0..{MAX_RT_PRIORITY}, got {value!r}")
+    if value and use_sim_time:
+        raise GraphError(f"{path}: realtime_priority is for a graph on the wall clock, not one on use_sim_time")
+    return value
 
 
 def _graph_sim_time(value: object, bridge: str, path: Path) -> bool:

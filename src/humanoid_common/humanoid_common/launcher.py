@@ -13,6 +13,7 @@ supervised the same way under the name `graph`.
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import subprocess
 import sys
@@ -69,10 +70,11 @@ class Supervisor:
     def start(self) -> None:
         commands = self.commands()
         width = max(len(name) for name in commands)
+        env = {**os.environ, **self.graph.node_environment()}
         for name, cmd in commands.items():
             proc = subprocess.Popen(
                 cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
-                start_new_session=True,
+                start_new_session=True, env=env,
             )
             self.procs[name] = proc
             threading.Thread(target=_stream, args=(name, proc.stdout, width), daemon=True).start()

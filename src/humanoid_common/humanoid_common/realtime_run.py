@@ -36,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from humanoid_common.publish_counts import REPORT_MESSAGE, Published, parse_published
+
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 PROBE_PERIOD = 0.05  # s between the probe's passes over its readers
 READER_DEPTH = 400  # messages a probe reader keeps between passes (100 Hz x PROBE_PERIOD, with room)
@@ -93,6 +95,9 @@ class RunReport:
     cpu: dict[str, float] = field(default_factory=dict)  # node -> share of one core
     bridge: dict[str, str] = field(default_factory=dict)  # the bridge's last timing diagnostics
     load_average: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # every publish-count report (publish_counts) the probe received, in arrival order, from
+    # the start on: a bag of the run is checked against the publishers' own counts
+    published: list[dict[str, Published]] = field(default_factory=list)
 
     @property
     def tick_rate(self) -> float:
@@ -170,6 +175,9 @@ class _Probe:
         for status in msg.status:  # type: ignore[attr-defined]
             values = {kv.key: kv.value for kv in status.values}
             text = f"{status.hardware_id}: {status.message}"
+            if status.message == REPORT_MESSAGE:
+                self.report.published.append(parse_published(values))
+                continue
             if status.message.startswith("running: released"):
                 self.released = True
             if status.hardware_id == "motor_bridge" and status.message.startswith("active"):

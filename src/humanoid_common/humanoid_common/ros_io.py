@@ -10,10 +10,9 @@ import importlib
 import math
 import sys
 import weakref
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import Any, ClassVar
 
-import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -21,9 +20,11 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import JointState
 
 from humanoid_common import contract
+from humanoid_common.contract import joint_vector  # noqa: F401 (re-exported for the nodes)
+from humanoid_common.scheduling import current_scheduling, raise_process_priority
+from humanoid_common.wire import stamp_to_sec  # noqa: F401 (re-exported: the nodes' stamps)
 
 QOS_PROFILES: dict[str, QoSProfile] = {
     contract.QOS_SENSOR: QoSProfile(
@@ -104,36 +105,6 @@ def make_subscription(node: Node, name: str, callback: Any, raw: bool = False, d
     return node.create_subscription(topic_type(name), name, callback, reader_qos(name, depth), raw=raw)
 
 
-def stamp_to_sec(stamp: Any) -> float:
-    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
-
-
-def joint_vector(
-    msg: JointState, field: str, index_of: dict[str, int], size: int
-) -> np.ndarray:
-    """Map a JointState field onto the joint order by name.
-
-    Raises ValueError naming the problem: unknown or missing joints, a field whose
-    length differs from the names, or a non-finite value.
-    """
-    values: Sequence[float] = getattr(msg, field)
-    if len(values) != len(msg.name):
-        raise ValueError(f"{field} has {len(values)} values for {len(msg.name)} names")
-    index = [index_of.get(name, -1) for name in msg.name]
-    if -1 in index:
-        raise ValueError(f"unknown joint name(s) {[n for n in msg.name if n not in index_of]}")
-    if len(set(index)) != len(index):
-        raise ValueError("duplicate joint names")
-    out = np.full(size, np.nan)
-    out[index] = np.asarray(values, dtype=np.float64)
-    if np.isnan(out).any():
-        missing = [n for n, i in index_of.items() if math.isnan(out[i])]
-        raise ValueError(f"missing or NaN joint value(s) for {missing}")
-    if not np.all(np.isfinite(out)):
-        raise ValueError(f"non-finite {field} value")
-    return out
-
-
 class Diagnostics:
     """Publishes one DiagnosticStatus per state change or error, and logs it."""
 
@@ -147,6 +118,19 @@ class Diagnostics:
         self._pub = make_publisher(node, "diagnostics")
 
     def report(self, level: str, message: str, **values: Any) -> None:
+        self.publish(level, message, values)
+        # one call site per severity: rclpy raises if a call site's severity changes
+        logger = self._node.get_logger()
+        if level == "ok":
+            logger.info(message)
+        elif level == "warn":
+            logger.warning(message)
+        else:
+            logger.error(message)
+
+    def publish(self, level: str, message: str, values: dict[str, Any]) -> None:
+        """The status on diagnostics only, not in the log: for periodic reports, which would
+        fill the log with a line a second."""
         status = DiagnosticStatus(
             level=self.LEVELS[level],
             name=self._name,
@@ -157,14 +141,6 @@ class Diagnostics:
         array = DiagnosticArray(status=[status])
         array.header.stamp = self._node.get_clock().now().to_msg()
         self._pub.publish(array)
-        # one call site per severity: rclpy raises if a call site's severity changes
-        logger = self._node.get_logger()
-        if level == "ok":
-            logger.info(message)
-        elif level == "warn":
-            logger.warning(message)
-        else:
-            logger.error(message)
 
 
 def refuse_parameter_changes(node: Node) -> None:
@@ -244,6 +220,14 @@ def check_ranges(node: Node) -> None:
         raise ValueError("; ".join(problems))
 
 
+def log_scheduling(node: Node, problem: str | None) -> None:
+    """One line at start-up: the scheduling the node runs under, or why not the one asked for."""
+    if problem:
+        node.get_logger().warning(problem)
+    else:
+        node.get_logger().info(f"scheduling: {current_scheduling()}")
+
+
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> None:
     """The main() of every node: init, spin on an explicit executor, clean shutdown.
 
@@ -252,20 +236,17 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> No
     error in the constructor (a ValueError or FileNotFoundError naming it, a parameter override
     of the wrong type or outside its descriptor's range) ends it with status 2 and one line.
     """
-    from humanoid_common.scheduling import raise_process_priority
-
     rclpy.init(args=args)
     node = None
-    raised = raise_process_priority()  # before the node's DDS threads start: they inherit it
     try:
         try:
             node = make_node()
+            priority_problem = raise_process_priority()  # every thread the node started; later ones inherit it
         except CONFIGURATION_ERRORS as err:  # say which, exit non-zero
             print(f"{getattr(make_node, '__name__', 'node')}: cannot start: {err}", file=sys.stderr, flush=True)
             raise SystemExit(2) from None
         refuse_parameter_changes(node)
-        if not raised:
-            raise_process_priority(node.get_logger())  # says why
+        log_scheduling(node, priority_problem)
         # Everything built at start-up (torch, MuJoCo models, message classes) moves out of
         # the collector's view: a full collection over it stalls a control thread for tens
         # of ms, longer than a control period.

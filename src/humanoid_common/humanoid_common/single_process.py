@@ -43,12 +43,11 @@ def run(graph: Any) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-    from humanoid_common.ros_io import CONFIGURATION_ERRORS, refuse_parameter_changes
+    from humanoid_common.ros_io import CONFIGURATION_ERRORS, log_scheduling, refuse_parameter_changes
     from humanoid_common.scheduling import raise_process_priority
 
     classes = [component_class(n.package, n.executable) for n in graph.nodes]  # before anything starts
     rclpy.init()
-    raised = raise_process_priority()  # before the DDS threads start: they inherit it
     nodes: list[Any] = []
     status = 0
     try:
@@ -56,8 +55,8 @@ def run(graph: Any) -> int:
             args = spec.ros_args(graph.namespace, graph.use_sim_time)
             nodes.append(cls(cli_args=args[args.index("--ros-args"):], use_global_arguments=False))
             refuse_parameter_changes(nodes[-1])
-        if not raised:
-            raise_process_priority(nodes[0].get_logger())  # says why
+        priority_problem = raise_process_priority()  # every thread the nodes started; later ones inherit it
+        log_scheduling(nodes[0], priority_problem)
         gc.freeze()  # as ros_io.run_node: no full collection over the start-up heap mid-run
         executor = SingleThreadedExecutor()
         for node in nodes:

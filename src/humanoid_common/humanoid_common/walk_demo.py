@@ -2,12 +2,17 @@
 
     walk_demo [--out DIR] [--graph FILE] [--state-source estimator|ground_truth]
               [--set NODE.PARAM=VALUE ...] [--no-bag] [--render] [--segments S]
+              [--restart-estimator]
 
 Starts the graph with launch_graph (config/graph_demo.yaml: lockstep simulator) and
 bag_record (MCAP, every topic, log time from /clock), waits until every node's topics are
 matched and data flows, asks the policy to stand, then drives cmd_vel through the segments
 on simulated time while watching ground_truth/odom for a fall. Stops everything with
 SIGINT, then writes DIR/report.md and PNG plots (humanoid_common.demo_report).
+--restart-estimator: once the recorder takes every input and diagnostics, and before the
+policy stands, the estimator restarts (estimator/reset): the bag then holds its whole input
+from the restart and its start report, so state_estimator_replay reproduces the recorded
+odom exactly (docs/rosbags.md).
 
 Exit status: 0 walked the script; 1 the robot fell, the policy went to damping, or the robot
 walked less than half the commanded distance;
@@ -44,12 +49,13 @@ NO_POLICY_HINT = ("No trained walking policy is committed yet (src/rl_locomotion
                   "and pass --set policy.policy_path=DIR/policy.pt")
 # the source tree's policies: walk/ (the committed walking policy, the policy node's default)
 # and in_training/ (the training run's latest export, below the evaluation bar)
-POLICIES = Path(__file__).resolve().parents[3] / "src" / "rl_locomotion_policy" / "policies"
 # (topic, publisher expected) the driver waits for before it starts the policy
 FLOWING = ("clock", "ground_truth/odom", "odom", "gait_phase", "desired_steps")
 # recorded from before the release, so the bag replays the whole run (the estimator's inputs
 # from the first moves: see test/state_estimator/test_bag_replay.py)
 RECORDED_FROM_START = ("clock", "imu/data", "joint_states", "gait_phase", "desired_steps", "ground_truth/odom")
+# the estimator's diagnostics message at each (re)start (state_estimator.pipeline)
+ESTIMATOR_STARTED = "filter started at the IMU sample stamped"
 
 
 @dataclass(frozen=True)
@@ -112,6 +118,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--render", action="store_true", help="also render video.gif of the run (slow)")
     p.add_argument("--segments", type=parse_segments, default=DEMO_SEGMENTS,
                    help="DURATION:SPEED,... instead of the demo sequence")
+    p.add_argument("--restart-estimator", action="store_true",
+                   help="restart the estimator once the bag records its inputs (an exactly replayable bag)")
     args = p.parse_args(argv)
     if args.out is None:
         args.out = Path("out") / "demo" / datetime.now().strftime("%Y%m%d-%H%M%S")
@@ -187,6 +195,34 @@ def recorder_has_data(log: Path, topics: tuple[str, ...], namespace: str = "") -
         return False
     prefix = f"/{namespace.strip('/')}/" if namespace.strip("/") else "/"
     return all(f"{FIRST_MESSAGE} {prefix}{t}\n" in text for t in topics)
+
+
+def restart_estimator(mon: DemoMonitor, log: Path, namespace: str) -> str | None:
+    """Restart the estimator where the bag records it; None or what went wrong.
+
+    Each reset reports on diagnostics, so resets are repeated until the recorder has taken
+    a diagnostics message (its subscription has matched: the start report that follows is
+    recorded); then one more, and the wait for its start report (the next IMU sample; the
+    held robot's simulator advances one period per lockstep_timeout)."""
+    end = time.monotonic() + STARTUP_TIMEOUT
+    while not recorder_has_data(log, ("diagnostics",), namespace):
+        ok, message = mon.call("estimator/reset")
+        if not ok:
+            return f"estimator/reset failed: {message}"
+        if not mon.spin_until(lambda: recorder_has_data(log, ("diagnostics",), namespace), 1.0) \
+                and time.monotonic() > end:
+            return f"bag_record got no diagnostics in {STARTUP_TIMEOUT:.0f} s (see {log})"
+    seen = len(mon.rec.events)
+    ok, message = mon.call("estimator/reset")
+    if not ok:
+        return f"estimator/reset failed: {message}"
+
+    def started() -> bool:
+        return any(message.startswith(ESTIMATOR_STARTED) for _, _, message in mon.rec.events[seen:])
+
+    if not mon.spin_until(started, STARTUP_TIMEOUT):
+        return f"the estimator did not start again in {STARTUP_TIMEOUT:.0f} s after estimator/reset"
+    return None
 
 
 def drive(mon: DemoMonitor, launcher: subprocess.Popen, segments: tuple[Segment, ...]) -> Outcome:
@@ -266,6 +302,10 @@ def run(args: argparse.Namespace, domain_id: int) -> tuple[Outcome, DemoMonitor 
         if recorder is not None and not mon.spin_until(lambda: recorder_has_data(log, recorded, graph.namespace),
                                                          STARTUP_TIMEOUT):
             return Outcome(EXIT_GRAPH, f"bag_record got no data on some of {list(recorded)} (see {log})"), mon
+        if args.restart_estimator and estimator and recorder is not None:
+            problem = restart_estimator(mon, log, graph.namespace)
+            if problem:
+                return Outcome(EXIT_GRAPH, problem), mon
         ok, message = mon.request("stand")
         if not ok:
             why = policy_problem(args.out / "launch.log") or message
@@ -288,11 +328,17 @@ def run(args: argparse.Namespace, domain_id: int) -> tuple[Outcome, DemoMonitor 
         mon.close()
 
 
-def policy_fallback(overrides: list[str], policies: Path = POLICIES) -> Path | None:
-    """The in-training policy, when no walking policy is committed and none was named."""
+def policy_fallback(overrides: list[str], policies: Path | None = None) -> Path | None:
+    """The in-training policy, when no walking policy is committed and none was named
+    (policies: the committed policies' folder, rl_locomotion_policy.committed's by default)."""
+    # the demo runs the whole graph, the policy package included; humanoid_common does not
+    # declare it (rl_locomotion_policy depends on humanoid_common)
+    from rl_locomotion_policy import committed
+
+    policies = policies or committed.policies_dir()
     named = any(o.startswith("policy.policy_path=") for o in overrides)
-    candidate = policies / "in_training" / "policy.pt"
-    if named or (policies / "walk" / "policy.pt").is_file() or not candidate.is_file():
+    candidate = policies / committed.IN_TRAINING / "policy.pt"
+    if named or (policies / committed.WALK / "policy.pt").is_file() or not candidate.is_file():
         return None
     return candidate
 

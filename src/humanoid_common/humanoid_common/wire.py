@@ -220,6 +220,11 @@ def _numbers(value: Any) -> Any:
 STAMP = ("header.stamp.sec", "header.stamp.nanosec")
 
 
+def stamp_to_sec(stamp: Any) -> float:
+    """A builtin_interfaces/Time (any object with sec and nanosec) in seconds."""
+    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+
+
 def stamp_fields(seconds: float) -> tuple[int, int]:
     """A time in seconds as a stamp's (sec, nanosec)."""
     ns = round(seconds * 1e9)

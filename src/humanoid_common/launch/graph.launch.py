@@ -27,6 +27,7 @@ def _nodes(context, *args, **kwargs):  # type: ignore[no-untyped-def]
         actions.append(Node(
             package=spec.package, executable=spec.executable, name=spec.name, namespace=graph.namespace or None,
             parameters=parameters, remappings=list(spec.remaps), arguments=list(spec.arguments), output="screen",
+            additional_env=graph.node_environment(),
         ))
     return actions
 

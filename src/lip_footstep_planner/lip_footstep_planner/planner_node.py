@@ -35,6 +35,7 @@ from std_msgs.msg import Float32MultiArray
 
 from humanoid_common import contract, wire
 from humanoid_common.control_path import ControlPathNode, SampleReader, TriggerLoop, locked
+from humanoid_common.publish_counts import PublishCounts, PublishReporter
 from humanoid_common.robot import load_robot_config
 from humanoid_common.ros_io import (
     Diagnostics,
@@ -45,6 +46,7 @@ from humanoid_common.ros_io import (
     run_node,
     stamp_to_sec,
 )
+from humanoid_common.throttle import KindThrottle
 from lip_footstep_planner import ros_convert, speed_feedback
 from lip_footstep_planner.command import CommandFilter, CommandLimits
 from lip_footstep_planner.gait import GaitState, gait_state
@@ -62,7 +64,7 @@ PARAMETERS: dict[str, Any] = {
     "measured_height": True, "nominal_com_height": 0.58, "min_com_height": 0.3, "max_com_height": 1.0,
     "min_speed": 0.2, "max_speed": 2.0, "reject_speed": 10.0, "min_separation": 0.2, "max_step_length": 1.0,
     "cmd_timeout": 0.5, "cmd_deceleration": 4.0, "odom_timeout": 0.2, "trigger": "timer", "rate": 100.0,
-    "frame_id": contract.FRAME_ODOM, "com_offset": [0.0136, 0.0016, -0.0303],
+    "frame_id": contract.FRAME_ODOM,
     "use_height_map": True, "foot_radius": 0.08, "max_height_difference": 0.05, "max_terrain_shift": 0.4,
     "max_height_map_cells": 1_000_000, "max_stamp_lead": 0.02,
     **speed_feedback.PARAMETERS,
@@ -88,7 +90,6 @@ DESCRIPTIONS: dict[str, tuple[str, float | None]] = {
     "trigger": ("odom: plan once per odom message (the chain) | timer: plan at rate Hz", None),
     "rate": ("Hz, planning rate of trigger timer", 0.0),
     "frame_id": ("frame of odom, feet and everything published", None),
-    "com_offset": ("m, base frame: CoM - base origin at q_ref (3 values, from the robot model)", None),
     "use_height_map": ("place targets on the height_map topic's terrain (false: flat ground)", None),
     "foot_radius": ("m, radius of the footprint disc checked for flatness", 0.0),
     "max_height_difference": ("m, largest max - min height over the footprint of a flat cell", 0.0),
@@ -124,7 +125,7 @@ class PlannerNode(ControlPathNode):
         self.command = CommandFilter(CommandLimits(p["max_speed"], p["reject_speed"], p["cmd_timeout"],
                                                    p["cmd_deceleration"]))
         check_ranges(self)  # after the validation above, whose messages say why
-        self.com_offset = np.array(p["com_offset"], dtype=float)
+        self.com_offset = robot.com_offset  # the CoM of eq. 2-7 is the base origin plus this, rotated
         self.odom_timeout: float = p["odom_timeout"]
         self.max_stamp_lead: float = p["max_stamp_lead"]  # s: odom and feet stamped later are refused
         self.refused_ahead: dict[str, int] = {}
@@ -135,7 +136,7 @@ class PlannerNode(ControlPathNode):
         self.odom_time = self.feet_time = -np.inf
         self.start_time = 0.0
         self.state = "waiting"
-        self._warned: dict[str, float] = {}
+        self._warnings = KindThrottle(WARN_PERIOD)
         self.diagnostics = Diagnostics(self, "planner")
         self.pub_steps = make_publisher(self, "desired_steps")
         self.pub_markers = make_publisher(self, "planner/markers")
@@ -144,6 +145,8 @@ class PlannerNode(ControlPathNode):
         self._phase_encoder = wire.gait_phase_encoder()
         self.trigger: str = p["trigger"]
         self.lock = threading.Lock()
+        # what a bag of the run is checked against: the publisher's own count (publish_counts)
+        self.published = PublishReporter(self, PublishCounts(("desired_steps", "gait_phase")), self.lock)
         self._next_markers = -np.inf
         self._odom_reader = SampleReader(self, "odom")
         self._feet_reader = SampleReader(self, "feet")
@@ -176,8 +179,6 @@ class PlannerNode(ControlPathNode):
             raise ValueError("need 0 <= min_speed < max_speed")
         if not 0.0 <= p["min_separation"] < p["max_step_length"]:
             raise ValueError("need 0 <= min_separation < max_step_length")
-        if len(p["com_offset"]) != 3 or not np.all(np.isfinite(p["com_offset"])):
-            raise ValueError(f"com_offset must be 3 finite numbers (base frame, m), got {p['com_offset']}")
         if not p["frame_id"]:
             raise ValueError("frame_id must not be empty")
         if not (np.isfinite(p["max_stamp_lead"]) and p["max_stamp_lead"] > 0.0):
@@ -190,9 +191,7 @@ class PlannerNode(ControlPathNode):
 
     def _warn(self, key: str, message: str) -> None:
         """A warning and diagnostics entry, at most once per WARN_PERIOD per key."""
-        stamp = time.monotonic()
-        if stamp - self._warned.get(key, -np.inf) >= WARN_PERIOD:
-            self._warned[key] = stamp
+        if self._warnings.due(key, time.monotonic()):
             self.diagnostics.report("warn", message)
 
     def _on_cmd_vel(self, msg: Twist) -> None:
@@ -315,7 +314,10 @@ class PlannerNode(ControlPathNode):
         """desired_steps, then markers, then gait_phase (the policy's trigger) last, stamped now (s)."""
         targets, headings = plan.targets[0], plan.headings[0]
         poses = (wire.yaw_pose(targets[k], float(headings[k])) for k in range(len(contract.FEET)))
-        self.pub_steps.publish(self._steps_encoder.encode(*wire.stamp_fields(now), *poses))
+        stamp = wire.stamp_fields(now)
+        stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]
+        self.pub_steps.publish(self._steps_encoder.encode(*stamp, *poses))
+        self.published.counts.add("desired_steps", stamp_ns)
         swing = int(gait.swing_foot[0])
         assert self.base is not None
         if now >= self._next_markers and self.pub_markers.get_subscription_count() > 0:
@@ -333,6 +335,12 @@ class PlannerNode(ControlPathNode):
             "step_duration": gait.step_duration, "right_stance": stance[0], "left_stance": stance[1],
         }
         self.pub_phase.publish(self._phase_encoder.encode(contract.encode_gait_phase(values)))
+        self.published.counts.add("gait_phase", stamp_ns)
+
+    def close(self) -> None:
+        """Stop the control thread, then log the final counts (nothing is published after it)."""
+        super().close()
+        self.published.log_final()
 
 
 def main(args: list[str] | None = None) -> None:

@@ -14,14 +14,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from humanoid_common.parameter_file import read_parameter_file
 from humanoid_common.paths import config_file
 from humanoid_common.robot import RobotConfig, load_robot_config
 from motor_bridge.codec import MotorRanges, Range
 from motor_bridge.transmission import Transmission
-
-PARAMS_KEY = ("/**", "ros__parameters")
 
 
 @dataclass(frozen=True)
@@ -99,14 +97,8 @@ class MotorMap:
 
 
 def read_parameters(path: Path | None = None) -> dict[str, Any]:
-    """The `/**: ros__parameters` mapping of a motor_bridge parameter file."""
-    path = path or config_file("motor_bridge.yaml")
-    with open(path, encoding="utf-8") as f:
-        raw = yaml.safe_load(f) or {}
-    try:
-        return dict(raw[PARAMS_KEY[0]][PARAMS_KEY[1]])
-    except (KeyError, TypeError) as err:
-        raise ValueError(f"{path}: expected a '/**: ros__parameters:' mapping") from err
+    """The parameters motor_bridge gets from its parameter file (nested: buses, motors)."""
+    return read_parameter_file(path or config_file("motor_bridge.yaml"), "motor_bridge")
 
 
 def _range(entry: dict[str, Any], key: str, where: str) -> Range:
@@ -119,17 +111,30 @@ def _range(entry: dict[str, Any], key: str, where: str) -> Range:
         raise ValueError(f"{where}: {key}: {err}") from err
 
 
-def _motor(joint: str, entry: dict[str, Any], buses: dict[str, BusSpec], where: str) -> MotorSpec:
-    missing = [k for k in ("can_id", "bus", "direction", "zero_offset", "gear_ratio", "kp", "kd",
-                           "torque_limit") if k not in entry]
+# The robot's, not the wiring's: robot.yaml's kp, kd and effort column (one robot truth).
+ROBOT_FIELDS = ("kp", "kd", "torque_limit")
+
+
+def _robot_values(joint: str, robot: RobotConfig) -> dict[str, float]:
+    """The motor's PD gains and torque limit, from robot.yaml (PD per motor, Sec. IV-B)."""
+    return {"kp": robot.kp, "kd": robot.kd, "torque_limit": float(robot.effort_limit[robot.joint_names.index(joint)])}
+
+
+def _motor(joint: str, entry: dict[str, Any], buses: dict[str, BusSpec], robot: RobotConfig,
+           where: str) -> MotorSpec:
+    missing = [k for k in ("can_id", "bus", "direction", "zero_offset", "gear_ratio") if k not in entry]
     if missing:
         raise ValueError(f"{where}: missing {missing}")
+    values = _robot_values(joint, robot)
+    for key in ROBOT_FIELDS:  # a copy here would be a second truth that can drift
+        if key in entry:
+            raise ValueError(f"{where}: {key} {entry[key]!r} belongs to robot.yaml (which says {values[key]:g}), "
+                             "not to the motor map: remove it")
     ranges = MotorRanges(**{f: _range(entry, f"{f}_range", where) for f in ("p", "v", "kp", "kd", "t")})
     spec = MotorSpec(
         joint=joint, can_id=int(entry["can_id"]), bus=str(entry["bus"]),
         direction=float(entry["direction"]), zero_offset=float(entry["zero_offset"]),
-        gear_ratio=float(entry["gear_ratio"]), kp=float(entry["kp"]), kd=float(entry["kd"]),
-        torque_limit=float(entry["torque_limit"]), ranges=ranges,
+        gear_ratio=float(entry["gear_ratio"]), ranges=ranges, **values,
     )
     _validate_motor(spec, buses, where)
     return spec
@@ -145,10 +150,10 @@ def _validate_motor(spec: MotorSpec, buses: dict[str, BusSpec], where: str) -> N
     if spec.gear_ratio <= 0.0:
         raise ValueError(f"{where}: gear_ratio must be > 0, got {spec.gear_ratio}")
     if not 0.0 < spec.torque_limit <= spec.ranges.t.hi * spec.gear_ratio:
-        raise ValueError(f"{where}: torque_limit {spec.torque_limit} must be in (0, t_range hi]")
+        raise ValueError(f"{where}: robot.yaml's torque limit {spec.torque_limit} must be in (0, t_range hi]")
     for gain, rng in (("kp", spec.ranges.kp), ("kd", spec.ranges.kd)):
         if not rng.lo <= spec.to_raw_gain(getattr(spec, gain)) <= rng.hi:
-            raise ValueError(f"{where}: {gain} outside {gain}_range")
+            raise ValueError(f"{where}: robot.yaml's {gain} {getattr(spec, gain):g} outside {gain}_range")
 
 
 def load_motor_map(path: Path | None = None, robot: RobotConfig | None = None) -> MotorMap:
@@ -166,7 +171,7 @@ def load_motor_map(path: Path | None = None, robot: RobotConfig | None = None) -
     entries = params.get("motors") or {}
     if set(entries) != set(robot.joint_names):
         raise ValueError(f"{path}: motors {sorted(entries)} differ from robot joints {sorted(robot.joint_names)}")
-    motors = tuple(_motor(j, entries[j], buses, f"{path}: motors.{j}") for j in robot.joint_names)
+    motors = tuple(_motor(j, entries[j], buses, robot, f"{path}: motors.{j}") for j in robot.joint_names)
     seen: dict[tuple[str, int], str] = {}
     for m in motors:
         key = (m.bus, m.can_id)

@@ -13,8 +13,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from humanoid_common.parameter_file import flatten, read_parameter_file
 from mujoco_sim_bridge.terrain import TerrainConfig
 
 TIMING_MODES = ("realtime", "fast", "lockstep")
@@ -184,24 +184,9 @@ def node_config_from_params(params: dict[str, Any]) -> NodeConfig:
     )
 
 
-def flatten(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """{'terrain': {'kind': 'flat'}} -> {'terrain.kind': 'flat'} (how ROS names nested parameters)."""
-    out: dict[str, Any] = {}
-    for key, value in tree.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, dict):
-            out.update(flatten(value, f"{name}."))
-        else:
-            out[name] = value
-    return out
-
-
 def load_params_file(path: Path) -> dict[str, Any]:
-    """Flat parameters of the `/**` (or first) section of a ROS parameter file."""
-    with open(path, encoding="utf-8") as f:
-        raw = yaml.safe_load(f) or {}
-    section = raw.get("/**", next(iter(raw.values()), {})) if raw else {}
-    return flatten(section.get("ros__parameters", {}) or {})
+    """Flat parameters the simulator node gets from a ROS parameter file."""
+    return flatten(read_parameter_file(path, "sim_bridge"))
 
 
 def load_sim_config(path: Path | None = None) -> SimConfig:

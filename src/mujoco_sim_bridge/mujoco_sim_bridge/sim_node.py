@@ -51,6 +51,7 @@ from humanoid_common import contract, ros_io
 from humanoid_common.control_path import SampleReader
 from humanoid_common.robot import load_robot_config
 from humanoid_common.scheduling import raise_process_priority
+from humanoid_common.throttle import KindThrottle
 from mujoco_sim_bridge import messages
 from mujoco_sim_bridge.config import PARAMETER_DEFAULTS, PARAMETER_DESCRIPTIONS, NodeConfig, node_config_from_params
 from mujoco_sim_bridge.recording import save_recording
@@ -99,7 +100,7 @@ class SimBridgeNode(Node):
             outputs.remove("joint_states")  # motor_bridge publishes them (only one node may)
         self._pubs = {name: ros_io.make_publisher(self, name) for name in outputs}
         self.diag = ros_io.Diagnostics(self, "simulation")
-        self._warned: dict[str, float] = {}
+        self._warnings = KindThrottle(_WARN_PERIOD)
         self._reported: tuple[SimState, str] | None = None
         self._next_gt = 0.0
         self._next_record = 0.0
@@ -346,9 +347,7 @@ class SimBridgeNode(Node):
 
     def _warn(self, kind: str, message: str) -> None:
         """Throttled warning plus a diagnostics entry, at most once per _WARN_PERIOD per kind."""
-        now = time.monotonic()
-        if now - self._warned.get(kind, -1e9) >= _WARN_PERIOD:
-            self._warned[kind] = now
+        if self._warnings.due(kind, time.monotonic()):
             self.diag.report("warn", message, input=kind)
 
     # --- inputs -----------------------------------------------------------------------
@@ -417,16 +416,15 @@ class SimBridgeNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
-    raised = raise_process_priority()  # before the DDS threads start: they inherit it
     try:
         node = SimBridgeNode()
+        priority_problem = raise_process_priority()  # every thread the node started; later ones inherit it
     except (ModelLoadError, *ros_io.CONFIGURATION_ERRORS) as err:  # say which, exit non-zero
         print(f"sim_bridge: cannot start: {err}", file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(2)  # as ros_io.run_node
     ros_io.refuse_parameter_changes(node)
-    if not raised:
-        raise_process_priority(node.get_logger())  # says why
+    ros_io.log_scheduling(node, priority_problem)
     gc.freeze()  # as ros_io.run_node: no full collection over the start-up heap mid-run
     executor = SingleThreadedExecutor()
     executor.add_node(node)

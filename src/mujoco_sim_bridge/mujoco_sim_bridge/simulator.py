@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 
 from humanoid_common.geometry import fall_reason, projected_gravity
-from humanoid_common.robot import RobotConfig
+from humanoid_common.robot import RobotConfig, check_model_actuators, check_model_com
 from mujoco_sim_bridge.config import SimConfig
 from mujoco_sim_bridge.harness import add_harness, engage_harness, harness_qpos, release_harness
 from mujoco_sim_bridge.terrain import Terrain, add_terrain_to_spec, generate_terrain
@@ -102,8 +102,11 @@ def build_model(robot: RobotConfig, terrain: Terrain, model_path: Path | None = 
         raise ModelLoadError(
             f"{path}: timestep {model.opt.timestep} s differs from robot.yaml physics_dt {robot.physics_dt}"
         )
-    if model.nu != robot.num_joints:
-        raise ModelLoadError(f"{path}: {model.nu} actuators for {robot.num_joints} joints")
+    try:
+        check_model_actuators(model, robot, str(path))
+        check_model_com(model, robot, str(path))
+    except ValueError as err:
+        raise ModelLoadError(str(err)) from err
     return model
 
 

@@ -15,14 +15,22 @@ physics step old).
 
 from __future__ import annotations
 
+import copy
+
 import mujoco
 import numpy as np
 import torch
 from mujoco import rollout
 from tensordict import TensorDict
 
-from humanoid_common.geometry import rigid_offset_com, rotate, rotate_inverse
-from humanoid_common.robot import RobotConfig, load_robot_config
+from humanoid_common.geometry import rigid_offset_com, rotate
+from humanoid_common.robot import (
+    RobotConfig,
+    check_model_actuators,
+    check_model_com,
+    load_robot_config,
+    model_com_offset,
+)
 from lip_footstep_planner.gait import gait_state
 from lip_footstep_planner.planner import FootstepPlanner, PlannerConfig
 from rl_locomotion_policy.env_config import PLANNER_COMS, EnvConfig, push_problem, touchdown_tolerance_problem
@@ -42,6 +50,8 @@ STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 def load_model(robot: RobotConfig, physics_dt: float) -> mujoco.MjModel:
     model = mujoco.MjModel.from_xml_path(str(robot.model_path))
+    check_model_actuators(model, robot, str(robot.model_path))
+    check_model_com(model, robot, str(robot.model_path))
     model.opt.timestep = physics_dt
     return model
 
@@ -100,6 +110,7 @@ class StepTrackingEnv:
         self._sensor = SensorIndex(self.base_model)
         self._init_state = self._keyframe_state()
         self.jac = self.robot.motor_from_joint
+        # the model's own, unrounded (robot.yaml's com_offset agrees within 0.1 mm: load_model checks)
         self._com_offset = self.com_offset_at_q_ref()
         self.planner = FootstepPlanner(PlannerConfig(step_duration=self.robot.step_duration,
                                                      step_width=self.robot.step_width,
@@ -132,7 +143,7 @@ class StepTrackingEnv:
         models, frictions, masses = [], np.ones(count), np.zeros(count)
         base_id = self.base_model.body("base").id
         for k in range(count):
-            m = load_model(self.robot, self.config.physics_dt)
+            m = copy.copy(self.base_model)  # parsed and checked against robot.yaml once, by load_model
             if dr:
                 frictions[k] = self.rng.uniform(*dr.friction)
                 masses[k] = self.rng.uniform(*dr.torso_mass_delta)
@@ -149,10 +160,9 @@ class StepTrackingEnv:
         return data
 
     def com_offset_at_q_ref(self) -> np.ndarray:
-        """The whole-body CoM minus the base origin at q_ref, base frame (m): the constant c of
-        geometry.rigid_offset_com (the planner node's com_offset parameter is this value)."""
-        data = self._keyframe_data()
-        return rotate_inverse(data.qpos[None, 3:7], (data.subtree_com[0] - data.qpos[:3])[None])[0]
+        """The whole-body CoM minus the base origin at q_ref, base frame (m), of this
+        environment's model: the constant c of geometry.rigid_offset_com."""
+        return model_com_offset(self.base_model)
 
     def _keyframe_state(self) -> np.ndarray:
         data = self._keyframe_data()

@@ -11,12 +11,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from humanoid_common import contract
 from rl_locomotion_policy import eval_metrics as m
 
 if TYPE_CHECKING:
     from rl_locomotion_policy.evaluate import Thresholds, Trace
 
-FOOT_NAMES = ("right", "left")
+FOOT_NAMES = contract.FEET  # the order of every two-foot array
 FOOT_COLORS = ("tab:red", "tab:blue")
 
 

@@ -35,21 +35,22 @@ import numpy as np
 import torch
 import yaml
 
+from humanoid_common.parameter_file import read_parameter_file
 from humanoid_common.paths import config_file
 from humanoid_common.robot import RobotConfig, load_robot_config
 from lip_footstep_planner import speed_feedback
 from lip_footstep_planner.planner import PlannerConfig, clamp_command
 from lip_footstep_planner.speed_feedback import SpeedFeedbackConfig
 from rl_locomotion_policy import eval_metrics as m
+from rl_locomotion_policy.committed import committed_policy
 from rl_locomotion_policy.contract import PolicyContractError
 from rl_locomotion_policy.env import StepTrackingEnv
 from rl_locomotion_policy.env_config import DomainRandomization, EnvConfig
 from rl_locomotion_policy.export import LoadedPolicy, load_policy
 from rl_locomotion_policy.observation import yaw_of
 
-PACKAGE_ROOT = Path(__file__).resolve().parents[1]
 PLANNER = PlannerConfig()  # the env planner's command limits (PlannerConfig defaults), m/s
-COMMITTED_POLICY = PACKAGE_ROOT / "policies" / "walk" / "policy.pt"
+COMMITTED_POLICY = committed_policy()
 
 
 @dataclass(frozen=True)
@@ -348,8 +349,7 @@ def format_table(scenarios: dict) -> str:
 
 def graph_planner_parameters(path: Path | None = None) -> dict:
     """The graph's planner node parameters (default config/lip_footstep_planner.yaml)."""
-    path = path or config_file("lip_footstep_planner.yaml")
-    return dict((yaml.safe_load(path.read_text()) or {}).get("/**", {}).get("ros__parameters", {}))
+    return read_parameter_file(path or config_file("lip_footstep_planner.yaml"), "footstep_planner")
 
 
 def graph_planner_speed_feedback(path: Path | None = None, gain: float | None = None) -> SpeedFeedbackConfig:

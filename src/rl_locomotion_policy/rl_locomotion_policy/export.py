@@ -15,6 +15,7 @@ import torch
 
 from humanoid_common.robot import RobotConfig
 from rl_locomotion_policy.contract import PolicyContract, PolicyContractError, check_contract
+from rl_locomotion_policy.numpy_actor import NumpyActor
 
 CONTRACT_FILE = "contract.json"
 
@@ -42,15 +43,26 @@ def export_onnx(actor: torch.nn.Module, contract: PolicyContract, path: Path) ->
 
 
 class LoadedPolicy:
-    """A TorchScript policy and its validated contract: obs (B, n) float32 -> actions (B, 10)."""
+    """A TorchScript policy and its validated contract: obs (B, n) float32 -> actions (B, 10).
+
+    The forward pass runs in numpy where the module has the structure rsl-rl exports and
+    agrees with it (numpy_actor: `backend` says which); torch otherwise."""
 
     def __init__(self, module: torch.jit.ScriptModule, contract: PolicyContract) -> None:
         self.module = module
         self.contract = contract
+        self._numpy = NumpyActor.from_module(module, contract.observation_size)
+        self.backend = "torch" if self._numpy is None else "numpy"
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         if obs.ndim != 2 or obs.shape[1] != self.contract.observation_size:
             raise ValueError(f"observation shape {obs.shape}, expected (B, {self.contract.observation_size})")
+        if self._numpy is not None:
+            return self._numpy(obs)
+        return self.torch_forward(obs)
+
+    def torch_forward(self, obs: np.ndarray) -> np.ndarray:
+        """The TorchScript module's actions, whatever the backend."""
         with torch.inference_mode():
             return self.module(torch.as_tensor(obs, dtype=torch.float32)).numpy().astype(float)
 

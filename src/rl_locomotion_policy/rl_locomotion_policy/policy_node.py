@@ -36,31 +36,27 @@ from std_srvs.srv import Trigger
 
 from humanoid_common import ros_io, wire
 from humanoid_common.control_path import ControlPathNode, SampleReader, TriggerLoop, locked
+from humanoid_common.publish_counts import PublishCounts, PublishReporter
 from humanoid_common.robot import load_robot_config
+from humanoid_common.throttle import KindThrottle
 from rl_locomotion_policy import messages
+from rl_locomotion_policy.committed import committed_policy
 from rl_locomotion_policy.contract import PolicyContractError
 from rl_locomotion_policy.export import load_policy
 from rl_locomotion_policy.observation import RobotState, StepCommand
 from rl_locomotion_policy.runtime import INPUTS, Inputs, Mode, PolicyRuntime, SafetyLimits
 
-DEFAULT_POLICY = Path(__file__).resolve().parents[1] / "policies" / "walk" / "policy.pt"
 WARM_UP_CALLS = 20  # forward passes at load, before the node reports ready
 MIN_IDLE_PERIOD = 0.01  # s: shortest wait for gait_phase before the stopped chain is looked at
+WARN_PERIOD = 1.0  # s: least period between two warnings of one kind
 GATED_CMD_PERIOD = 0.1  # s: policy/cmd_vel is republished this often (and on every change)
 STEPS_WAIT = 0.005  # s: a gait_phase waits this long for the desired_steps of its stamp
 STAMP_SLACK = 1e-6  # s: a header stamp this far before gait_phase's float stamp is the same instant
 
 
 def default_policy_path() -> Path:
-    """The committed policy: in the source tree, or installed under share/rl_locomotion_policy."""
-    if DEFAULT_POLICY.is_file():
-        return DEFAULT_POLICY
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        return Path(get_package_share_directory("rl_locomotion_policy")) / "policies" / "walk" / "policy.pt"
-    except (ImportError, LookupError, ValueError):
-        return DEFAULT_POLICY
+    """The committed walking policy (rl_locomotion_policy.committed)."""
+    return committed_policy()
 
 
 def with_stale_source(reason: str, topics: dict[str, str], publishers: Callable[[str], list[str]]) -> str:
@@ -115,9 +111,11 @@ class PolicyNode(ControlPathNode):
         self._gated_time = -np.inf
         self._last_tick = -np.inf  # s, node clock
         self._rejected = 0
-        self._last_warn = 0.0
+        self._warnings = KindThrottle(WARN_PERIOD)  # per kind: one kind's flood does not hide another's
         self._max_stamp_lead = float(self.get_parameter("max_stamp_lead").value)  # s, read once: per input per tick
         self.pub_targets = ros_io.make_publisher(self, "joint_targets")
+        # what a bag of the run is checked against: the publisher's own count (publish_counts)
+        self.published = PublishReporter(self, PublishCounts(("joint_targets",)), self.lock)
         self._targets_encoder = wire.joint_state_encoder(self.robot.joint_names, ("position",))
         self.pub_gated_cmd = self.create_publisher(Twist, "policy/cmd_vel", ros_io.writer_qos("cmd_vel"))
         self._readers = {topic: SampleReader(self, topic) for topic in INPUTS}
@@ -152,7 +150,7 @@ class PolicyNode(ControlPathNode):
         limits = SafetyLimits(max_input_age=float(self.get_parameter("max_input_age").value),
                               confirm_ticks=int(self.get_parameter("confirm_ticks").value))
         self.diag.report("ok", f"loaded policy {path} (commit {policy.contract.training_commit}); "
-                               f"warmed up, forward pass {1e3 * forward:.2f} ms")
+                               f"warmed up, forward pass ({policy.backend}) {1e3 * forward:.2f} ms")
         return PolicyRuntime(policy, self.robot, limits)
 
     def _refuse_to_start(self, reason: str) -> NoReturn:
@@ -182,10 +180,10 @@ class PolicyNode(ControlPathNode):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _warn(self, text: str) -> None:
+    def _warn(self, kind: str, text: str) -> None:
+        """A rejected input: counted always, said at most once a WARN_PERIOD per kind."""
         self._rejected += 1
-        if time.monotonic() - self._last_warn > 1.0:
-            self._last_warn = time.monotonic()
+        if self._warnings.due(kind, time.monotonic()):
             self.get_logger().warning(f"{text} (rejected so far: {self._rejected})")
 
     def _on_cmd_vel(self, msg: Twist) -> None:
@@ -193,7 +191,7 @@ class PolicyNode(ControlPathNode):
         try:
             self._command = messages.planar_command(msg, max_speed)
         except ValueError as err:
-            self._warn(f"rejected cmd_vel: {err}")
+            self._warn("cmd_vel", f"rejected cmd_vel: {err}")
             return
         self._command_time = self._now()
         asked = math.hypot(msg.linear.x, msg.linear.y)
@@ -226,11 +224,11 @@ class PolicyNode(ControlPathNode):
         try:
             value, stamp = self._convert(topic, msg)
         except (ValueError, KeyError, IndexError) as err:
-            self._warn(f"rejected {topic}: {err}")
+            self._warn(f"{topic} invalid", f"rejected {topic}: {err}")
             return
         lead = stamp - self._now()
         if lead > self._max_stamp_lead:  # a future sample would pass every age check: refused, the last valid kept
-            self._warn(f"rejected {topic}: stamped {lead:.3f} s ahead of the clock "
+            self._warn(f"{topic} ahead", f"rejected {topic}: stamped {lead:.3f} s ahead of the clock "
                        f"(max_stamp_lead {self._max_stamp_lead:g} s)")
             return
         self._latest[topic] = value
@@ -285,11 +283,20 @@ class PolicyNode(ControlPathNode):
         if decision.waiting_for:
             self.get_logger().info(f"{self.runtime.mode.value}: waiting for {', '.join(decision.waiting_for)}",
                                    throttle_duration_sec=1.0)
+        if decision.held:
+            self.get_logger().warning(f"{self.runtime.mode.value}: holding the last targets, {decision.held}",
+                                      throttle_duration_sec=1.0)
         if decision.q_des is not None:
             # stamped with the control period's sensor instant (gait_phase <- odom <- IMU
             # sample): the bridge sees the whole loop's latency, and lockstep paces physics by it
             stamp = wire.stamp_fields(self.inputs.received["gait_phase"])
             self.pub_targets.publish(self._targets_encoder.encode(*stamp, decision.q_des))
+            self.published.counts.add("joint_targets", stamp[0] * 1_000_000_000 + stamp[1])
+
+    def close(self) -> None:
+        """Stop the control thread, then log the final count (nothing is published after it)."""
+        super().close()
+        self.published.log_final()
 
     def _with_source(self, reason: str) -> str:
         topics = {name: reader.subscription.topic_name for name, reader in self._readers.items()}

@@ -72,6 +72,7 @@ class Decision:
     q_des: np.ndarray | None  # (10,) joint targets to publish, or None
     transition: tuple[Mode, Mode, str] | None = None  # (from, to, reason) when the mode changed
     waiting_for: tuple[str, ...] = ()  # inputs never received yet
+    held: str | None = None  # why the last targets were held instead of acting on this tick's state
 
 
 class PolicyRuntime:
@@ -130,7 +131,9 @@ class PolicyRuntime:
         if fell and self._fall_ticks >= self.limits.fall_confirm_ticks:
             return self._trip(f"fall: {fell} ({self._fall_ticks} ticks in a row)")
         if fell:  # not confirmed yet: hold the last targets rather than act on the outlier
-            return Decision(self._last_q.copy() if self._last_q is not None and self.flowing else None)
+            return Decision(self._last_q.copy() if self._last_q is not None and self.flowing else None,
+                            held=f"fall not confirmed: {fell} ({self._fall_ticks} of "
+                                 f"{self.limits.fall_confirm_ticks} ticks)")
         if self.mode is Mode.STANDING:
             command = StepCommand(command.steps_pos, command.steps_yaw, np.zeros_like(command.velocity), command.phase)
         obs = build_observation(state, command, self.robot.q_ref)

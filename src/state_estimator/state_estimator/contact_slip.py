@@ -26,14 +26,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from humanoid_common.bag_io import BagError, open_reader, read_messages
 from humanoid_common.contract import decode_gait_phase
 from humanoid_common.geometry import quat_to_matrix
+from humanoid_common.parameter_file import read_parameter_file
 from humanoid_common.paths import config_file
 from humanoid_common.robot import load_robot_config
-from humanoid_common.ros_io import stamp_to_sec
+from humanoid_common.wire import stamp_to_sec
 from state_estimator.kinematics import CONTACT_POINTS, LegKinematics
 from state_estimator.trust import schedule_trust
 
@@ -43,7 +43,7 @@ FULL_TRUST = 0.99
 def gait_settings() -> tuple[float, float, float]:
     """(gait_phase_timeout, gait_phase_max_extrapolation, trust_window) of config/state_estimator.yaml,
     so the samples checked are the ones the node trusts."""
-    params = yaml.safe_load(config_file("state_estimator.yaml").read_text())["/**"]["ros__parameters"]
+    params = read_parameter_file(config_file("state_estimator.yaml"), "state_estimator")
     return (float(params["gait_phase_timeout"]), float(params["gait_phase_max_extrapolation"]),
             float(params["trust_window"]))
 
