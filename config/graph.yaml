@@ -15,6 +15,10 @@ use_sim_time: false
 # the graph's own threads no longer preempt a hop or a bus cycle mid-way. 0: no FIFO.
 # Wall-clock graphs only (docs/real_time.md, "Scheduling").
 realtime_priority: 40
+# The DDS transport of every node process (a Fast DDS profile, beside this file): UDP on
+# 127.0.0.1, no shared memory. Under SCHED_FIFO the shared-memory transport stalled the
+# writers of several nodes at once for 200-350 ms (docs/real_time.md, "Transport").
+dds_profile: fastdds_loopback.xml
 namespace: ""
 nodes:
   - name: sim_bridge

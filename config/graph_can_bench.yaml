@@ -8,6 +8,8 @@
 bridge: can
 state_source: estimator
 use_sim_time: false
+# DDS transport: as config/graph.yaml (UDP on 127.0.0.1, no shared memory)
+dds_profile: fastdds_loopback.xml
 namespace: ""
 nodes:
   - name: motor_emulator

@@ -21,6 +21,8 @@
 bridge: sim
 state_source: estimator
 use_sim_time: {sim: true, can: true}
+# DDS transport: as config/graph.yaml (UDP on 127.0.0.1, no shared memory)
+dds_profile: fastdds_loopback.xml
 namespace: ""
 nodes:
   - name: sim_bridge

@@ -15,5 +15,8 @@ unset _HAD_U
 # Keep DDS discovery on loopback; every demo and test picks its own domain.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
+# The graph's DDS transport (UDP on 127.0.0.1, no shared memory) for this shell's tools too;
+# launch_graph sets it for its nodes from the graph file (config/graph.yaml, dds_profile).
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_ROOT/config/fastdds_loopback.xml}"
 export PYTHONUNBUFFERED=1
 unset _ROOT

@@ -6,8 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from humanoid_common.graph import GraphError, load_graph, validate_executables
+from humanoid_common.graph import DDS_PROFILE_ENV, GraphError, load_graph, validate_executables
 from humanoid_common.launcher import parse_overrides
+from humanoid_common.paths import config_dir
 from humanoid_common.scheduling import RT_PRIORITY_ENV
 
 
@@ -87,3 +88,19 @@ def test_ground_truth_state_source_drops_the_estimator_and_remaps() -> None:
     assert ("odom", "ground_truth/odom") not in next(n for n in default.nodes if n.name == "policy").remaps
     with pytest.raises(GraphError, match="state_source"):
         load_graph(state_source="oracle")
+
+
+def test_dds_profile_reaches_every_node_and_must_exist(tmp_path: Path) -> None:
+    node = "nodes:\n  - {name: a, package: p, executable: e}\n"
+    profile = tmp_path / "profile.xml"
+    profile.write_text("<dds/>\n")
+    assert load_graph(_write(tmp_path, "dds_profile: profile.xml\n" + node)).node_environment() == {
+        DDS_PROFILE_ENV: str(profile.resolve())}
+    shipped = (config_dir() / "fastdds_loopback.xml").resolve()
+    for graph, bridge in (("graph.yaml", "sim"), ("graph.yaml", "can"), ("graph_demo.yaml", "sim"),
+                          ("graph_can_bench.yaml", "can")):
+        assert load_graph(config_dir() / graph, bridge=bridge).dds_profile == shipped, graph
+    with pytest.raises(GraphError, match="no such file"):
+        load_graph(_write(tmp_path, "dds_profile: absent.xml\n" + node))
+    with pytest.raises(GraphError, match="dds_profile must be a file name"):
+        load_graph(_write(tmp_path, "dds_profile: 3\n" + node))

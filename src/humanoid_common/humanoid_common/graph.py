@@ -16,6 +16,8 @@ from humanoid_common.paths import config_dir
 from humanoid_common.scheduling import MAX_RT_PRIORITY, RT_PRIORITY_ENV
 
 BRIDGES = ("sim", "can")
+# Fast DDS reads its participant profile (transports) from the file this variable names
+DDS_PROFILE_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
 STATE_SOURCES = ("estimator", "ground_truth")
 
 
@@ -72,10 +74,15 @@ class Graph:
     namespace: str
     # SCHED_FIFO priority of every node process (humanoid_common.scheduling); 0: none
     realtime_priority: int = 0
+    # Fast DDS profile (transports) of every node process; None: the middleware's defaults
+    dds_profile: Path | None = None
 
     def node_environment(self) -> dict[str, str]:
         """What every node process gets in its environment beside the launcher's own."""
-        return {RT_PRIORITY_ENV: str(self.realtime_priority)} if self.realtime_priority else {}
+        env = {RT_PRIORITY_ENV: str(self.realtime_priority)} if self.realtime_priority else {}
+        if self.dds_profile is not None:
+            env[DDS_PROFILE_ENV] = str(self.dds_profile)
+        return env
 
 
 class GraphError(ValueError):
@@ -142,7 +149,20 @@ def load_graph(
         use_sim_time=use_sim_time,
         namespace=str(raw.get("namespace", "")),
         realtime_priority=_realtime_priority(raw.get("realtime_priority", 0), use_sim_time, path),
+        dds_profile=_dds_profile(raw.get("dds_profile"), path),
     )
+
+
+def _dds_profile(value: object, path: Path) -> Path | None:
+    """dds_profile: a Fast DDS XML file, relative to the graph file's folder or absolute; null: none."""
+    if value is None:
+        return None
+    if not isinstance(value, str) or not value:
+        raise GraphError(f"{path}: dds_profile must be a file name, got {value!r}")
+    profile = (path.parent / value).resolve()
+    if not profile.is_file():
+        raise GraphError(f"{path}: dds_profile {value!r}: no such file {profile}")
+    return profile
 
 
 def _realtime_priority(value: object, use_sim_time: bool, path: Path) -> int:
