@@ -7,13 +7,15 @@ For each rate: the bridge's loop (runner.BridgeLoop + state_machine.BridgeCore, 
 and holding q_ref) in this process, the emulated motors (runner.EmulatorLoop) in a child
 process, the 10 motors on the motor map's 4 buses. Prints the share of cycles in which
 every reply arrived before the next cycle started, reply latency (send -> reply received,
-median and p99) and cycle overruns; then codec encode/decode throughput.
+median and p99), cycle overruns and the CPU of each side (% of one core, over the measured
+cycles); then codec encode/decode throughput.
 No ROS is involved (the nodes add their own executor load on top).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import socket
 import subprocess
 import sys
@@ -79,14 +81,21 @@ def bench_rate(rate: float, seconds: float) -> dict[str, float]:
         assert child.stdout is not None and child.stdout.readline().strip() == "ready"
         mmap = with_ports(load_motor_map(), ports)
         buses = {n: open_bus(b) for n, b in mmap.buses.items()}
-        return _measure(mmap, buses, rate, seconds)
+        return _measure(mmap, buses, rate, seconds, child.pid)
     finally:
         if child.stdin is not None:
             child.stdin.close()
         child.wait(timeout=5)
 
 
-def _measure(mmap: MotorMap, buses: dict[str, can.BusABC], rate: float, seconds: float) -> dict[str, float]:
+def _cpu_seconds(pid: int) -> float:
+    """utime + stime of a process (s), from /proc."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _measure(mmap: MotorMap, buses: dict[str, can.BusABC], rate: float, seconds: float,
+             emulator_pid: int) -> dict[str, float]:
     """Read, enable (ramp to q_ref), then time `seconds` of cycles holding q_ref."""
     try:
         core = BridgeCore(mmap, BridgeSettings(rate=rate, enable_ramp_time=0.2, motor_timeout=0.5),
@@ -99,7 +108,11 @@ def _measure(mmap: MotorMap, buses: dict[str, can.BusABC], rate: float, seconds:
         assert ok, message
         loop.run(stop, cycles=loop.stats.cycles + int(0.3 * rate))  # ramp to q_ref
         loop.stats = type(loop.stats)()
+        cpu0, emulator0, t0 = time.process_time(), _cpu_seconds(emulator_pid), time.monotonic()
         loop.run(stop, cycles=int(seconds * rate))
+        wall = time.monotonic() - t0
+        bridge_cpu = (time.process_time() - cpu0) / wall
+        emulator_cpu = (_cpu_seconds(emulator_pid) - emulator0) / wall
         lat = np.array(loop.stats.latencies) * 1e3
         return {
             "rate": rate, "cycles": loop.stats.cycles, "state": core.state.value,
@@ -107,6 +120,7 @@ def _measure(mmap: MotorMap, buses: dict[str, can.BusABC], rate: float, seconds:
             "median_ms": float(np.median(lat)), "p99_ms": float(np.percentile(lat, 99)),
             "ping_median_ms": float(np.median(ping)), "ping_p99_ms": float(np.percentile(ping, 99)),
             "replies": len(lat), "missing": 10 * loop.stats.cycles - len(lat), "overruns": loop.stats.overruns,
+            "bridge_cpu": 100 * bridge_cpu, "emulator_cpu": 100 * emulator_cpu,
         }
     finally:
         for bus in buses.values():
@@ -158,7 +172,8 @@ def main() -> None:
         print(f"{r['rate']:6.0f} Hz: {r['cycles']} cycles ({r['state']}), all replies on time in "
               f"{100 * r['on_time']:.2f} % of cycles; reply latency median {r['median_ms']:.3f} ms, "
               f"p99 {r['p99_ms']:.3f} ms ({r['replies']} replies, {r['missing']} late or lost); "
-              f"overruns {r['overruns']}")
+              f"overruns {r['overruns']}; CPU bridge {r['bridge_cpu']:.1f} %, emulator {r['emulator_cpu']:.1f} %")
+    print(f"load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     enc, dec = bench_codec()
     print(f"codec: encode_command {enc / 1e3:.0f} k frames/s, decode_reply {dec / 1e3:.0f} k frames/s")
 

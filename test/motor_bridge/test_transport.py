@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import select
 import socket
 
 import can
@@ -15,7 +16,9 @@ from motor_bridge.transport import (
     open_bus,
     pack_frame,
     parse_channel,
+    send_frames,
     unpack_frame,
+    unpack_frames,
 )
 
 
@@ -30,6 +33,44 @@ def test_pack_unpack_round_trip() -> None:
                                       b"\x01\x00\x00\x00\x00\x09" + bytes(9)])
 def test_malformed_datagrams_are_not_frames(datagram: bytes) -> None:
     assert unpack_frame(datagram, 0.0) is None
+
+
+def test_a_batch_is_its_frames_in_order_or_nothing() -> None:
+    msgs = [can.Message(arbitration_id=i, is_extended_id=False, data=bytes([i] * i)) for i in (1, 2, 8)]
+    datagram = b"".join(pack_frame(m) for m in msgs)
+    assert len(datagram) == 3 * 6 + 1 + 2 + 8
+    back = unpack_frames(datagram, 2.0)
+    assert back is not None
+    assert [(m.arbitration_id, bytes(m.data), m.timestamp) for m in back] == [
+        (1, b"\x01", 2.0), (2, b"\x02\x02", 2.0), (8, bytes([8] * 8), 2.0)]
+    assert unpack_frame(datagram, 0.0) is None  # one frame expected, three given
+    assert unpack_frames(datagram[:-1], 0.0) is None  # the last frame cut short: the whole datagram goes
+    assert unpack_frames(datagram + b"\x01", 0.0) is None  # trailing bytes that are no frame
+    assert unpack_frames(b"", 0.0) is None
+
+
+def test_a_batch_crosses_the_bus_as_one_datagram_and_is_read_frame_by_frame() -> None:
+    a = UdpLoopbackBus("0:1")
+    port_a = a.local_port
+    a.shutdown()
+    b = UdpLoopbackBus(f"0:{port_a}")
+    a = UdpLoopbackBus(f"{port_a}:{b.local_port}")
+    try:
+        msgs = [can.Message(arbitration_id=i, is_extended_id=False, data=bytes([i])) for i in range(1, 6)]
+        send_frames(a, msgs)
+        assert _readable(b) and len(b._sock.recv(4096, socket.MSG_PEEK)) == 5 * 7  # one datagram
+        got = [b.recv(timeout=1.0) for _ in range(5)]
+        assert [m.arbitration_id for m in got if m is not None] == [1, 2, 3, 4, 5]
+        assert b.recv(timeout=0.0) is None
+        a._sock.send(pack_frame(msgs[0]) + b"\x01\x02")  # one good frame, then garbage: dropped whole
+        assert b.recv(timeout=0.2) is None and b.dropped == 1
+    finally:
+        a.shutdown()
+        b.shutdown()
+
+
+def _readable(bus: UdpLoopbackBus) -> bool:
+    return bool(select.select([bus.fileno()], [], [], 1.0)[0])
 
 
 def test_channels() -> None:

@@ -17,7 +17,7 @@ import can
 
 from motor_bridge.emulator import MASTER_ID, MotorEmulator
 from motor_bridge.state_machine import BridgeCore
-from motor_bridge.transport import wait_readable
+from motor_bridge.transport import send_frames, wait_readable
 
 
 @dataclass(frozen=True)
@@ -99,15 +99,19 @@ class BridgeLoop:
             frames = self.core.cycle(now)
         index = self.core.mmap.motor_index()
         self._sent_at = {}
+        per_bus: dict[str, list[can.Message]] = {}
         for bus_name, can_id, data in frames:
-            msg = can.Message(arbitration_id=can_id, is_extended_id=False, data=data)
+            per_bus.setdefault(bus_name, []).append(can.Message(arbitration_id=can_id, is_extended_id=False, data=data))
+        for bus_name, msgs in per_bus.items():
             try:
-                self.buses[bus_name].send(msg, timeout=0.0)
+                send_frames(self.buses[bus_name], msgs)
             except can.CanError as err:  # socketcan says ENOBUFS "No buffer space", ours "buffer full"
                 with self.lock:
                     self.core.on_bus_error(bus_name, str(err), tx_full="buffer" in str(err).lower())
                 continue
-            self._sent_at[index[(bus_name, can_id)]] = self.clock()
+            sent_at = self.clock()
+            for msg in msgs:
+                self._sent_at[index[(bus_name, msg.arbitration_id)]] = sent_at
         with self.lock:
             self.core.counters.add("frames_sent", len(self._sent_at))
 
@@ -206,21 +210,26 @@ class EmulatorLoop:
         """Answer every frame waiting on the buses; returns how many were handled."""
         handled = 0
         for name, bus in self.buses.items():
+            replies = []
             while (msg := bus.recv(timeout=0.0)) is not None:
                 if msg.is_error_frame or msg.is_remote_frame:
                     continue
                 reply = self.emulator.on_frame(name, msg.arbitration_id, bytes(msg.data), self.clock())
                 handled += 1
                 if reply is not None:
-                    self._send(bus, reply)
+                    replies.append(can.Message(arbitration_id=MASTER_ID, is_extended_id=False, data=reply))
+            self._send(bus, replies)
         self.frames += handled
         return handled
 
-    def _send(self, bus: can.BusABC, reply: bytes) -> None:
+    def _send(self, bus: can.BusABC, replies: list[can.Message]) -> None:
+        """The replies to the frames just read, in one datagram where the bus batches."""
+        if not replies:
+            return
         try:
-            bus.send(can.Message(arbitration_id=MASTER_ID, is_extended_id=False, data=reply), timeout=0.0)
+            send_frames(bus, replies)
         except can.CanError:
-            self.send_errors += 1  # nobody listening yet, or a full queue: the host sees a missed reply
+            self.send_errors += 1  # nobody listening yet, or a full queue: the host sees missed replies
 
     def run(self, stop: threading.Event) -> None:
         """Until stop: serve frames as they come, step the dynamics every dt (wall clock)."""

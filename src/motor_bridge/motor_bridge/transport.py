@@ -13,8 +13,14 @@ neither side a wake-up (it is dropped before the socket, uncounted). A real CAN 
 no such guarantee: any node on it may send any id, and frames carry no sender; there the
 bridge can only judge ids, lengths and timing.
 
-Datagram layout (little endian): uint32 arbitration id, uint8 flags (bit 0 extended id,
-bit 1 remote frame, bit 2 error frame), uint8 DLC, then DLC data bytes (0..8).
+Datagram layout (little endian), per frame: uint32 arbitration id, uint8 flags (bit 0
+extended id, bit 1 remote frame, bit 2 error frame), uint8 DLC, then DLC data bytes (0..8).
+A datagram holds one frame (`send`) or the frames of one bus cycle back to back
+(`send_batch`): the bridge's commands of a cycle and the emulator's replies to them travel
+as one datagram per bus, so each side wakes once per bus and cycle instead of once per
+frame (on this 2-core VM a wake-up costs 50-150 us; per frame, the bus exchange alone took
+a third of a core on each side at 500 Hz). A datagram with any malformed frame is dropped
+whole. The frames of a batch are delivered one by one by `recv`, in order.
 """
 
 from __future__ import annotations
@@ -23,6 +29,8 @@ import select
 import socket
 import struct
 import time
+from collections import deque
+from collections.abc import Sequence
 from typing import Any
 
 import can
@@ -33,6 +41,7 @@ LOOPBACK = "127.0.0.1"
 UDP_LOOPBACK = "udp_loopback"
 _HEADER = struct.Struct("<IBB")
 _FLAG_EXTENDED, _FLAG_REMOTE, _FLAG_ERROR = 1, 2, 4
+MAX_DATAGRAM = 4096  # bytes: 292 frames of 14 bytes, more than any bus of a robot carries
 
 
 def parse_channel(channel: str) -> tuple[int, int]:
@@ -63,18 +72,30 @@ def pack_frame(msg: can.Message) -> bytes:
 
 
 def unpack_frame(datagram: bytes, timestamp: float) -> can.Message | None:
-    """Datagram -> CAN frame, or None when it is not a well-formed frame (dropped, like a bad CRC)."""
-    if len(datagram) < _HEADER.size:
-        return None
-    arb_id, flags, dlc = _HEADER.unpack_from(datagram)
-    data = datagram[_HEADER.size:]
-    if dlc > 8 or len(data) != dlc:
-        return None
-    return can.Message(
-        timestamp=timestamp, arbitration_id=arb_id, is_extended_id=bool(flags & _FLAG_EXTENDED),
-        is_remote_frame=bool(flags & _FLAG_REMOTE), is_error_frame=bool(flags & _FLAG_ERROR),
-        dlc=dlc, data=data,
-    )
+    """Datagram of one frame -> CAN frame, or None when it is not exactly one well-formed frame."""
+    frames = unpack_frames(datagram, timestamp)
+    return frames[0] if frames is not None and len(frames) == 1 else None
+
+
+def unpack_frames(datagram: bytes, timestamp: float) -> list[can.Message] | None:
+    """Datagram -> its CAN frames in order, or None when any of them is malformed (the
+    datagram is dropped, like a frame with a bad CRC)."""
+    frames = []
+    offset = 0
+    while offset < len(datagram):
+        if len(datagram) - offset < _HEADER.size:
+            return None
+        arb_id, flags, dlc = _HEADER.unpack_from(datagram, offset)
+        offset += _HEADER.size
+        if dlc > 8 or len(datagram) - offset < dlc:
+            return None
+        frames.append(can.Message(
+            timestamp=timestamp, arbitration_id=arb_id, is_extended_id=bool(flags & _FLAG_EXTENDED),
+            is_remote_frame=bool(flags & _FLAG_REMOTE), is_error_frame=bool(flags & _FLAG_ERROR),
+            dlc=dlc, data=datagram[offset:offset + dlc],
+        ))
+        offset += dlc
+    return frames or None
 
 
 class UdpLoopbackBus(can.BusABC):
@@ -85,6 +106,7 @@ class UdpLoopbackBus(can.BusABC):
         self.channel_info = f"udp_loopback {LOOPBACK}:{local} -> {LOOPBACK}:{remote}"
         self.dropped = 0  # datagrams that were not well-formed frames
         self._dest = (LOOPBACK, remote)
+        self._received: deque[can.Message] = deque()  # the rest of the last batch, not yet taken
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self._sock.bind((LOOPBACK, local))
@@ -101,8 +123,16 @@ class UdpLoopbackBus(can.BusABC):
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         """Send one frame; CanOperationError when the socket buffer is full (a full tx queue)."""
+        self._send_datagram(pack_frame(msg))
+
+    def send_batch(self, msgs: Sequence[can.Message]) -> None:
+        """Send several frames in one datagram (one bus cycle); errors as send()."""
+        if msgs:
+            self._send_datagram(b"".join(pack_frame(m) for m in msgs))
+
+    def _send_datagram(self, datagram: bytes) -> None:
         try:
-            self._sock.send(pack_frame(msg))
+            self._sock.send(datagram)
         except ConnectionRefusedError:
             return  # the peer is not up (yet): the frame is lost, as on a bus nobody acknowledges
         except BlockingIOError as err:
@@ -111,9 +141,11 @@ class UdpLoopbackBus(can.BusABC):
             raise can.CanOperationError(f"{self.channel_info}: send failed: {err}") from err
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        if self._received:
+            return self._received.popleft(), False
         while True:
             try:
-                datagram = self._sock.recv(64)
+                datagram = self._sock.recv(MAX_DATAGRAM)
             except BlockingIOError:
                 if timeout == 0 or not select.select([self._sock], [], [], timeout)[0]:
                     return None, False
@@ -121,11 +153,12 @@ class UdpLoopbackBus(can.BusABC):
             except ConnectionRefusedError:
                 # Linux reports an earlier datagram to a closed port here; the peer is not up yet.
                 continue
-            msg = unpack_frame(datagram, time.time())
-            if msg is None:
+            frames = unpack_frames(datagram, time.time())
+            if frames is None:
                 self.dropped += 1
                 continue
-            return msg, False
+            self._received.extend(frames[1:])
+            return frames[0], False
 
     def fileno(self) -> int:
         return self._sock.fileno()
@@ -145,6 +178,15 @@ def open_bus(spec: BusSpec, mirrored: bool = False) -> can.BusABC:
     if spec.interface == UDP_LOOPBACK:
         return UdpLoopbackBus(channel)
     return can.Bus(interface=spec.interface, channel=channel)
+
+
+def send_frames(bus: can.BusABC, msgs: Sequence[can.Message]) -> None:
+    """The frames of one cycle onto a bus: one datagram where the bus batches, else frame by frame."""
+    if isinstance(bus, UdpLoopbackBus):
+        bus.send_batch(msgs)
+        return
+    for msg in msgs:
+        bus.send(msg, timeout=0.0)
 
 
 def wait_readable(buses: list[can.BusABC], timeout: float) -> None:
