@@ -17,10 +17,10 @@ import numpy as np
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from humanoid_common import contract, wire
+from humanoid_common.control_path import SampleReader
 from humanoid_common.paths import config_file
 from humanoid_common.ros_io import (
     Diagnostics,
@@ -28,7 +28,6 @@ from humanoid_common.ros_io import (
     declare,
     joint_vector,
     make_publisher,
-    make_subscription,
     run_node,
 )
 from motor_bridge.motor_map import MotorMap, load_motor_map
@@ -98,7 +97,9 @@ class MotorBridgeNode(Node):
         self._last_bad: dict[str, int] | None = None
         self._state_pub = make_publisher(self, "joint_states")
         self._state_encoder = wire.joint_state_encoder(self.mmap.joint_names, ("position", "velocity", "effort"))
-        make_subscription(self, "joint_targets", self._on_targets)
+        # taken by the CAN thread before each cycle (the newest only): no executor wake-up and
+        # no rclpy conversion per message, and a cycle always sends the freshest targets
+        self._targets = SampleReader(self, "joint_targets", depth=1)
         for what in ("enable", "damp", "disable", "zero"):
             name = f"bridge/{what}"
             assert name in contract.SERVICES
@@ -116,9 +117,10 @@ class MotorBridgeNode(Node):
         self._thread.start()
 
     # --- CAN thread ------------------------------------------------------------------------
+    _taken: Any = None  # the last joint_targets message handed to the core
     def _run_can(self) -> None:
         try:
-            self.loop.run(self._stop, after_cycle=self._publish_state)
+            self.loop.run(self._stop, after_cycle=self._publish_state, before_cycle=self._take_targets)
         except Exception as err:  # a bug must not leave the motors commanded by a dead loop unnoticed
             self.get_logger().fatal(f"CAN loop stopped: {err!r}; the motor firmware goes limp in 25 ms")
             raise
@@ -138,8 +140,13 @@ class MotorBridgeNode(Node):
         except RCLError:  # the context went away between the check and the publish
             pass
 
-    # --- ROS callbacks ---------------------------------------------------------------------
-    def _on_targets(self, msg: JointState) -> None:
+    def _take_targets(self) -> None:
+        msg = self._targets.latest()
+        if msg is not None and msg is not self._taken:
+            self._taken = msg
+            self._on_targets(msg)
+
+    def _on_targets(self, msg: Any) -> None:
         now = time.monotonic()
         try:
             q = joint_vector(msg, "position", self._index, len(self._index))

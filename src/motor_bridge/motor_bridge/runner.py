@@ -150,11 +150,14 @@ class BridgeLoop:
                 self.stats.add_latency(now - self._sent_at[i])
 
     def run(self, stop: threading.Event, after_cycle: Callable[[], None] | None = None,
-            cycles: int | None = None) -> None:
-        """Run cycles at settings.rate until stop is set (or `cycles` cycles have run)."""
+            cycles: int | None = None, before_cycle: Callable[[], None] | None = None) -> None:
+        """Run cycles at settings.rate until stop is set (or `cycles` cycles have run);
+        before_cycle runs first in each (the node hands the core its newest targets there)."""
         period = 1.0 / self.core.settings.rate
         next_start = self.clock()
         while not stop.is_set() and (cycles is None or self.stats.cycles < cycles):
+            if before_cycle is not None:
+                before_cycle()
             self.send_cycle()
             next_start += period
             all_in = self.receive_until(next_start)
