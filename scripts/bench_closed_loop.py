@@ -27,13 +27,15 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=60.0, help="command script length, wall s")
     parser.add_argument("--bridge", choices=("sim", "can"), default="sim")
     parser.add_argument("--runs", type=int, default=1)
+    parser.add_argument("--graph", help="graph file passed to launch_graph --graph (default config/graph.yaml)")
     parser.add_argument("--domain", type=int, default=97)
     parser.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
                         help="passed to launch_graph --set")
     parser.add_argument("--single-process", action="store_true",
                         help="launch_graph --single-process: every node in one process (CPU: the one process)")
     args = parser.parse_args()
-    launch = ["--bridge", args.bridge, *(a for s in args.set for a in ("--set", s)),
+    launch = ["--bridge", args.bridge, *(["--graph", args.graph] if args.graph else []),
+              *(a for s in args.set for a in ("--set", s)),
               *(["--single-process"] if args.single_process else [])]
     failed = 0
     for run in range(args.runs):
