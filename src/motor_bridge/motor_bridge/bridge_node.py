@@ -100,6 +100,7 @@ class MotorBridgeNode(Node):
         # taken by the CAN thread before each cycle (the newest only): no executor wake-up and
         # no rclpy conversion per message, and a cycle always sends the freshest targets
         self._targets = SampleReader(self, "joint_targets", depth=1)
+        self._taken: Any = None  # the last joint_targets message handed to the core
         for what in ("enable", "damp", "disable", "zero"):
             name = f"bridge/{what}"
             assert name in contract.SERVICES
@@ -117,7 +118,6 @@ class MotorBridgeNode(Node):
         self._thread.start()
 
     # --- CAN thread ------------------------------------------------------------------------
-    _taken: Any = None  # the last joint_targets message handed to the core
     def _run_can(self) -> None:
         try:
             self.loop.run(self._stop, after_cycle=self._publish_state, before_cycle=self._take_targets)

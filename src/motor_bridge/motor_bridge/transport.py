@@ -18,9 +18,8 @@ extended id, bit 1 remote frame, bit 2 error frame), uint8 DLC, then DLC data by
 A datagram holds one frame (`send`) or the frames of one bus cycle back to back
 (`send_batch`): the bridge's commands of a cycle and the emulator's replies to them travel
 as one datagram per bus, so each side wakes once per bus and cycle instead of once per
-frame (on this 2-core VM a wake-up costs 50-150 us; per frame, the bus exchange alone took
-a third of a core on each side at 500 Hz). A datagram with any malformed frame is dropped
-whole. The frames of a batch are delivered one by one by `recv`, in order.
+frame (docs/benchmarks/motor_bridge.md: a quarter less CPU on each side at 500 Hz). A
+datagram with any malformed frame is dropped whole. The frames of a batch are delivered one by one by `recv`, in order.
 """
 
 from __future__ import annotations
