@@ -63,6 +63,34 @@ def test_joint_states_flow_and_target_timeout_damps(start_node, probe, tmp_path:
     assert bridge.alive() and emulator.alive(), bridge.log() + emulator.log()
 
 
+def test_an_invalid_target_followed_at_once_by_a_valid_one_still_damps(start_node, probe, tmp_path: Path) -> None:
+    """Every queued joint_targets message is judged, not only the newest: a NaN target is
+    refused (damping) even when the next valid one arrives before the bridge's next cycle."""
+    config = private_motor_config(tmp_path)
+    ros_args = ["--params-file", str(config), "-p", f"config_file:={config}"]
+    start_node("motor_bridge", "motor_emulator", ros_args=ros_args)
+    bridge = start_node("motor_bridge", "motor_bridge", ros_args=ros_args)
+    robot = load_robot_config()
+    messages: list[str] = []
+    probe.node.create_subscription(DiagnosticArray, "diagnostics",
+                                   lambda m: messages.extend(s.message for s in m.status), 50)
+    targets = make_publisher(probe.node, "joint_targets")
+    assert probe.call(probe.node.create_client(Trigger, "bridge/enable"), Trigger.Request()).success
+    probe.spin_until(lambda: any(m.startswith("active") for m in messages), 10.0, "the active state")
+    probe.wait_for_subscribers("joint_targets")
+    valid = JointState(name=list(robot.joint_names), position=robot.q_ref.tolist())
+    nan = JointState(name=list(robot.joint_names), position=[float("nan")] * robot.num_joints)
+    for _ in range(10):
+        targets.publish(valid)
+        probe.spin_for(0.01)
+    assert not any(m.startswith("damping") for m in messages), messages
+    targets.publish(nan)
+    targets.publish(valid)  # back to back: both are queued before the next 2 ms cycle
+    probe.spin_until(lambda: any(m.startswith("damping: invalid joint_targets") for m in messages), 5.0,
+                     f"damping on the invalid target (diagnostics so far: {messages})")
+    assert bridge.alive(), bridge.log()
+
+
 class InTestMotors:
     """The 10 emulated motors served in this process on the mirrored buses of a motor
     config: every frame the bridge sends is recorded (monotonic s, motor index, data), and

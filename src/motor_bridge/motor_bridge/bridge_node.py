@@ -97,10 +97,10 @@ class MotorBridgeNode(Node):
         self._last_bad: dict[str, int] | None = None
         self._state_pub = make_publisher(self, "joint_states")
         self._state_encoder = wire.joint_state_encoder(self.mmap.joint_names, ("position", "velocity", "effort"))
-        # taken by the CAN thread before each cycle (the newest only): no executor wake-up and
-        # no rclpy conversion per message, and a cycle always sends the freshest targets
-        self._targets = SampleReader(self, "joint_targets", depth=1)
-        self._taken: Any = None  # the last joint_targets message handed to the core
+        # taken by the CAN thread before each cycle: no executor wake-up and no rclpy
+        # conversion per message; every queued message is judged in order (a refused one is
+        # reported, the newest valid one is the cycle's), none replaced unseen by its successor
+        self._targets = SampleReader(self, "joint_targets", depth=contract.RELIABLE_WRITER_DEPTH)
         for what in ("enable", "damp", "disable", "zero"):
             name = f"bridge/{what}"
             assert name in contract.SERVICES
@@ -141,9 +141,7 @@ class MotorBridgeNode(Node):
             pass
 
     def _take_targets(self) -> None:
-        msg = self._targets.latest()
-        if msg is not None and msg is not self._taken:
-            self._taken = msg
+        for msg in self._targets.take_all():
             self._on_targets(msg)
 
     def _on_targets(self, msg: Any) -> None:

@@ -112,7 +112,10 @@ class SimBridgeNode(Node):
         if self._hil is None and self.cfg.timing_mode == "realtime":
             self._target_reader = SampleReader(self, "joint_targets")  # taken by the physics thread
         elif self._hil is None:
-            ros_io.make_subscription(self, "joint_targets", self._on_targets)
+            # lockstep: every message is handled, in order (each valid one advances a period, each
+            # refused one is logged): with a queue of one, a target arriving while physics steps
+            # would replace the one before it unseen, a refused one too
+            ros_io.make_subscription(self, "joint_targets", self._on_targets, depth=contract.RELIABLE_WRITER_DEPTH)
         elif self.cfg.timing_mode == "lockstep":
             ros_io.make_subscription(self, "joint_targets", self._on_hil_target)
         ros_io.make_subscription(self, "sim/push", self._on_push)
