@@ -38,15 +38,19 @@ def test_the_gait_phase_stamp_is_read_from_its_data_and_other_arrays_are_not_jud
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
     from humanoid_common import contract, wire
-    from humanoid_common.bag_gaps import gait_phase_stamp_ns, stamp_reader
+    from humanoid_common.bag_gaps import array_stamp_ns, stamp_reader
 
     values = np.zeros(len(contract.GAIT_PHASE_FIELDS))
     values[contract.GAIT_PHASE_FIELDS.index("stamp")] = 1797914385.655
-    stamp = gait_phase_stamp_ns(wire.gait_phase_encoder().encode(values))
+    stamp = array_stamp_ns(wire.gait_phase_encoder().encode(values))
     assert stamp is not None and abs(stamp - 1797914385_655_000_000) < 1_000  # a float64 of s: ~0.24 us here
-    contacts = Float64MultiArray(data=[100.0, 0.0])
-    contacts.layout.dim = [MultiArrayDimension(label="right,left", size=2, stride=2)]
-    assert gait_phase_stamp_ns(serialize_message(contacts)) is None
-    assert gait_phase_stamp_ns(b"\x00\x01\x00\x00") is None  # not a message
-    assert stamp_reader("std_msgs/msg/Float64MultiArray", False) is gait_phase_stamp_ns
+    contacts = Float64MultiArray(data=[1797914385.125, 100.0, 0.0])
+    contacts.layout.dim = [MultiArrayDimension(label=contract.CONTACT_LABEL, size=3, stride=3)]
+    stamp = array_stamp_ns(serialize_message(contacts))
+    assert stamp is not None and abs(stamp - 1797914385_125_000_000) < 1_000
+    unstamped = Float64MultiArray(data=[100.0, 0.0])
+    unstamped.layout.dim = [MultiArrayDimension(label="right,left", size=2, stride=2)]
+    assert array_stamp_ns(serialize_message(unstamped)) is None  # no stamp field: not judged
+    assert array_stamp_ns(b"\x00\x01\x00\x00") is None  # not a message
+    assert stamp_reader("std_msgs/msg/Float64MultiArray", False) is array_stamp_ns
     assert stamp_reader("geometry_msgs/msg/Twist", False) is None

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from humanoid_common.bag_gaps import GapCount, gait_phase_stamp_ns, header_stamp_ns
+from humanoid_common.bag_gaps import GapCount, array_stamp_ns, header_stamp_ns
 from humanoid_common.bag_io import open_reader, read_messages
 from humanoid_common.contract import SENSOR_RATE
 from humanoid_common.publish_counts import Published
@@ -35,7 +35,7 @@ def stamps_by_topic(bag: Path) -> dict[str, list[int]]:
     reader = open_reader(bag)
     try:
         for topic, _, data in read_messages(reader):
-            stamp = gait_phase_stamp_ns(data) if topic == "/gait_phase" else header_stamp_ns(data)
+            stamp = array_stamp_ns(data) if topic == "/gait_phase" else header_stamp_ns(data)
             if stamp is not None:
                 out.setdefault(topic, []).append(stamp)
     finally:

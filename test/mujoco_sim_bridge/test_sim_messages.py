@@ -39,8 +39,9 @@ def test_messages_carry_the_simulator_state_in_ros_conventions() -> None:
     assert odom.pose.pose.orientation.z == np.sin(0.1) and odom.twist.twist.linear.y == 0.2
     feet = messages.feet_msg(gt, stamp)
     assert len(feet.poses) == 2 and feet.poses[0].position.y < 0 < feet.poses[1].position.y  # right, left
-    contacts = messages.contacts_msg(gt)
-    assert contacts.layout.dim[0].label == "right,left" and len(contacts.data) == 2
+    contacts = messages.contacts_msg(gt, stamp)
+    assert contacts.layout.dim[0].label == "stamp,right,left" == contract.CONTACT_LABEL
+    assert list(contacts.data) == [stamp.sec + 1e-9 * stamp.nanosec, *gt.contact_force]
     joints = deserialize_message(encoders.joint_state(sim.joint_state(), stamp), JointState)
     assert list(joints.name) == list(ROBOT.joint_names) and joints.header.stamp.nanosec == stamp.nanosec
     np.testing.assert_allclose(joints.position, sim.data.qpos[7:])

@@ -34,25 +34,26 @@ def header_stamp_ns(cdr: bytes | memoryview) -> int | None:
     return sec * 1_000_000_000 + nanosec
 
 
-def gait_phase_stamp_ns(cdr: bytes | memoryview) -> int | None:
-    """The stamp (ns) of a std_msgs/Float64MultiArray laid out as the contract's gait
-    phase (its `stamp` field, s); None for any other array or bytes that are not one."""
+def array_stamp_ns(cdr: bytes | memoryview) -> int | None:
+    """The stamp (ns) of a std_msgs/Float64MultiArray whose layout names "stamp" as its first
+    field (the contract's gait phase and contact forces: data[0], s); None for any other
+    array or bytes that are not one."""
     try:
         msg = wire.decode(cdr, "std_msgs/msg/Float64MultiArray")
     except wire.MalformedMessageError:
         return None
-    if not msg.layout.dim or msg.layout.dim[0].label != contract.GAIT_PHASE_LABEL or len(msg.data) < 1:
+    if not msg.layout.dim or msg.layout.dim[0].label.split(",")[0] != contract.STAMP_FIELD or len(msg.data) < 1:
         return None
-    stamp = float(msg.data[contract.GAIT_PHASE_FIELDS.index("stamp")])
+    stamp = float(msg.data[0])
     return round(stamp * 1e9) if np.isfinite(stamp) else None
 
 
 def stamp_reader(msgtype: str, header_first: bool) -> Callable[[bytes | memoryview], int | None] | None:
-    """How to read the stamp of a topic's messages (header first, or a gait phase), or None."""
+    """How to read the stamp of a topic's messages (header first, or a stamped array), or None."""
     if header_first:
         return header_stamp_ns
     if msgtype == "std_msgs/msg/Float64MultiArray":
-        return gait_phase_stamp_ns
+        return array_stamp_ns
     return None
 
 

@@ -85,7 +85,7 @@ TOPICS: dict[str, Topic] = {
         Topic("clock", "rosgraph_msgs/msg/Clock", QOS_SENSOR, "mujoco_sim_bridge", "simulation time"),
         Topic("ground_truth/odom", "nav_msgs/msg/Odometry", QOS_SENSOR, "mujoco_sim_bridge", "true base state, same conventions as odom"),
         Topic("ground_truth/feet", "geometry_msgs/msg/PoseArray", QOS_SENSOR, "mujoco_sim_bridge", "true sole poses [right, left]"),
-        Topic("ground_truth/contacts", "std_msgs/msg/Float64MultiArray", QOS_SENSOR, "mujoco_sim_bridge", "[right, left] contact normal force, N"),
+        Topic("ground_truth/contacts", "std_msgs/msg/Float64MultiArray", QOS_SENSOR, "mujoco_sim_bridge", "fields CONTACT_FIELDS: stamp, right and left contact normal force, N"),
         Topic("sim/push", "geometry_msgs/msg/Vector3", QOS_COMMAND, "user", "base velocity change to apply once (m/s, world frame)"),
         Topic("diagnostics", "diagnostic_msgs/msg/DiagnosticArray", QOS_EVENTS, "every node", "safety state changes and errors"),
     )
@@ -124,6 +124,13 @@ GAIT_PHASE_LABEL = ",".join(GAIT_PHASE_FIELDS)
 
 # Foot order in PoseArrays and two-element arrays.
 FEET: tuple[str, str] = ("right", "left")
+
+# --- the contact force message (std_msgs/Float64MultiArray), laid out like the gait phase ----
+CONTACT_FIELDS: tuple[str, ...] = ("stamp", *FEET)  # s (the sensor stamp), then N per foot
+CONTACT_LABEL = ",".join(CONTACT_FIELDS)
+# A Float64MultiArray whose layout.dim[0].label lists its fields with "stamp" first carries
+# its stamp in data[0] (the gait phase and the contact forces): recorders judge gaps by it.
+STAMP_FIELD = "stamp"
 
 
 def encode_gait_phase(values: dict[str, float]) -> list[float]:

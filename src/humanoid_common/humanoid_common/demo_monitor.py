@@ -163,8 +163,11 @@ class DemoMonitor:
             self.rec.steps.append((ros_io.stamp_to_sec(msg.header.stamp), r.x, r.y, left.x, left.y))
 
     def _on_contacts(self, msg: Any) -> None:
-        if len(msg.data) == 2 and self.sim_time is not None:
-            self.rec.contacts.append((self.sim_time, float(msg.data[0]), float(msg.data[1])))
+        fields = contract.CONTACT_FIELDS
+        if (msg.layout.dim and msg.layout.dim[0].label == contract.CONTACT_LABEL and len(msg.data) == len(fields)
+                and self.sim_time is not None):
+            self.rec.contacts.append((self.sim_time, float(msg.data[fields.index("right")]),
+                                      float(msg.data[fields.index("left")])))
 
     def _on_feet(self, msg: Any) -> None:
         if len(msg.poses) == 2:

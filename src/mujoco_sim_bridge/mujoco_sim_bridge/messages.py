@@ -77,10 +77,12 @@ def feet_msg(gt: GroundTruth, stamp: Time) -> PoseArray:
     return msg
 
 
-def contacts_msg(gt: GroundTruth) -> Float64MultiArray:
-    """[right, left] normal contact force (N)."""
-    msg = Float64MultiArray(data=[float(v) for v in gt.contact_force])
-    msg.layout.dim = [MultiArrayDimension(label=",".join(contract.FEET), size=2, stride=2)]
+def contacts_msg(gt: GroundTruth, stamp: Time) -> Float64MultiArray:
+    """contract.CONTACT_FIELDS: the stamp (s) of the sensor sample, then the right and left
+    normal contact force (N)."""
+    msg = Float64MultiArray(data=[stamp.sec + 1e-9 * stamp.nanosec, *(float(v) for v in gt.contact_force)])
+    size = len(contract.CONTACT_FIELDS)
+    msg.layout.dim = [MultiArrayDimension(label=contract.CONTACT_LABEL, size=size, stride=size)]
     return msg
 
 

@@ -331,7 +331,7 @@ class SimBridgeNode(Node):
             gt = self.sim.ground_truth()
             self._pubs["ground_truth/odom"].publish(messages.odom_msg(gt, stamp))
             self._pubs["ground_truth/feet"].publish(messages.feet_msg(gt, stamp))
-            self._pubs["ground_truth/contacts"].publish(messages.contacts_msg(gt))
+            self._pubs["ground_truth/contacts"].publish(messages.contacts_msg(gt, stamp))
         if self.cfg.record_path and t + 1e-9 >= self._next_record:
             self._next_record = t + _RECORD_PERIOD
             self._recorded.append((t, self.sim.data.qpos.copy()))
