@@ -118,6 +118,7 @@ def walk(tmp_path_factory: pytest.TempPathFactory) -> Walk:
 
 @pytest.mark.ros
 @pytest.mark.slow
+@pytest.mark.realtime
 @pytest.mark.skipif(not WALK_POLICY.is_file(), reason="no walking policy committed")
 def test_every_command_path_message_published_in_the_window_is_in_the_bag(walk: Walk) -> None:
     """joint_targets, desired_steps, gait_phase: the bag's count in the window equals the
@@ -135,6 +136,7 @@ def test_every_command_path_message_published_in_the_window_is_in_the_bag(walk: 
 
 @pytest.mark.ros
 @pytest.mark.slow
+@pytest.mark.realtime
 @pytest.mark.skipif(not WALK_POLICY.is_file(), reason="no walking policy committed")
 def test_sensor_samples_are_recorded_within_the_best_effort_budget(walk: Walk) -> None:
     """joint_states, imu/data (best effort, no publisher count): judged by their 2 ms stamp
