@@ -126,11 +126,12 @@ GAIT_PHASE_LABEL = ",".join(GAIT_PHASE_FIELDS)
 FEET: tuple[str, str] = ("right", "left")
 
 # --- the contact force message (std_msgs/Float64MultiArray), laid out like the gait phase ----
-CONTACT_FIELDS: tuple[str, ...] = ("stamp", *FEET)  # s (the sensor stamp), then N per foot
-CONTACT_LABEL = ",".join(CONTACT_FIELDS)
 # A Float64MultiArray whose layout.dim[0].label lists its fields with "stamp" first carries
 # its stamp in data[0] (the gait phase and the contact forces): recorders judge gaps by it.
 STAMP_FIELD = "stamp"
+assert GAIT_PHASE_FIELDS[0] == STAMP_FIELD
+CONTACT_FIELDS: tuple[str, ...] = (STAMP_FIELD, *FEET)  # s (the sensor stamp), then N per foot
+CONTACT_LABEL = ",".join(CONTACT_FIELDS)
 
 
 def encode_gait_phase(values: dict[str, float]) -> list[float]:
