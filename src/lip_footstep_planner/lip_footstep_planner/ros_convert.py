@@ -16,8 +16,8 @@ from nav_msgs.msg import Odometry
 from std_msgs.msg import ColorRGBA, Float32MultiArray
 from visualization_msgs.msg import Marker, MarkerArray
 
-from humanoid_common import contract
-from humanoid_common.geometry import quat_to_matrix, rigid_offset_com
+from humanoid_common import contract, geometry
+from humanoid_common.geometry import rigid_offset_com
 from lip_footstep_planner.terrain import HeightMap
 
 
@@ -30,13 +30,6 @@ class BaseState:
     yaw: float
 
 
-def _finite(values: list[float], what: str) -> np.ndarray:
-    out = np.array(values, dtype=float)
-    if not np.all(np.isfinite(out)):
-        raise ValueError(f"non-finite {what}")
-    return out
-
-
 def unit_wxyz(q: np.ndarray) -> np.ndarray:
     """A ROS (x, y, z, w) quaternion as a unit (w, x, y, z); ValueError if it is far from unit length."""
     norm = float(np.linalg.norm(q))
@@ -44,17 +37,6 @@ def unit_wxyz(q: np.ndarray) -> np.ndarray:
         raise ValueError(f"orientation quaternion has norm {norm:.3g}")
     x, y, z, w = q
     return np.array([w, x, y, z]) / norm
-
-
-def quaternion_matrix(q: np.ndarray) -> np.ndarray:
-    """(x, y, z, w) -> 3x3 rotation; ValueError if the quaternion is far from unit length."""
-    return quat_to_matrix(unit_wxyz(q))
-
-
-def yaw_of(q: np.ndarray) -> float:
-    """Heading (rad) of an (x, y, z, w) quaternion: atan2 of the rotated x axis."""
-    rot = quaternion_matrix(q)
-    return math.atan2(rot[1, 0], rot[0, 0])
 
 
 def yaw_quaternion(yaw: float) -> Quaternion:
@@ -72,17 +54,19 @@ def base_state(msg: Odometry, com_offset: np.ndarray, frame_id: str) -> BaseStat
     The whole-body CoM moves with the legs; a constant offset (the CoM at q_ref) is our
     approximation until the estimator publishes the CoM, and the training environment plans
     with the same (geometry.rigid_offset_com). Velocities are odom-frame (contract).
+    The numbers go into one array and are checked at once: every numpy call costs the
+    control thread, several times more right after it slept than in a loop.
     """
     check_frame(msg.header.frame_id, frame_id, "odom")
     p, o = msg.pose.pose.position, msg.pose.pose.orientation
     v, w = msg.twist.twist.linear, msg.twist.twist.angular
-    pos = _finite([p.x, p.y, p.z], "odom position")
-    quat = _finite([o.x, o.y, o.z, o.w], "odom orientation")
-    vel = _finite([v.x, v.y, v.z], "odom linear velocity")
-    ang = _finite([w.x, w.y, w.z], "odom angular velocity")
+    values = np.array([p.x, p.y, p.z, o.x, o.y, o.z, o.w, v.x, v.y, v.z, w.x, w.y, w.z], dtype=float)
+    _check_finite(values, ODOM_GROUPS)
+    pos, vel, ang = values[:3], values[7:10], values[10:]
     contract.check_base_twist(vel, ang)
-    com, com_vel = rigid_offset_com(pos, unit_wxyz(quat), vel, ang, com_offset)
-    return BaseState(com=com, com_vel=com_vel, yaw=yaw_of(quat))
+    wxyz = unit_wxyz(values[3:7])
+    com, com_vel = rigid_offset_com(pos, wxyz, vel, ang, com_offset)
+    return BaseState(com=com, com_vel=com_vel, yaw=float(geometry.yaw_of(wxyz)))
 
 
 def feet_state(msg: PoseArray, frame_id: str) -> tuple[np.ndarray, np.ndarray]:
@@ -90,10 +74,32 @@ def feet_state(msg: PoseArray, frame_id: str) -> tuple[np.ndarray, np.ndarray]:
     check_frame(msg.header.frame_id, frame_id, "feet")
     if len(msg.poses) != len(contract.FEET):
         raise ValueError(f"feet has {len(msg.poses)} poses, expected {len(contract.FEET)} [right, left]")
-    pos = _finite([[p.position.x, p.position.y, p.position.z] for p in msg.poses], "feet position")
-    quats = _finite([[p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w] for p in msg.poses],
-                    "feet orientation")
-    return pos, np.array([yaw_of(q) for q in quats])
+    values = np.array([[p.position.x, p.position.y, p.position.z,
+                        p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w] for p in msg.poses],
+                      dtype=float)
+    _check_finite(values, FEET_GROUPS)
+    quats = values[:, 3:]  # (x, y, z, w)
+    norms = np.sqrt(np.einsum("ij,ij->i", quats, quats))
+    for norm in norms:
+        if not 0.5 < norm < 1.5:
+            raise ValueError(f"orientation quaternion has norm {norm:.3g}")
+    x, y, z, w = (quats / norms[:, None]).T
+    return values[:, :3], geometry.yaw_of(np.stack((w, x, y, z), -1))
+
+
+# (what, columns) of the numbers base_state and feet_state read, in the order they are checked
+ODOM_GROUPS = (("odom position", slice(0, 3)), ("odom orientation", slice(3, 7)),
+               ("odom linear velocity", slice(7, 10)), ("odom angular velocity", slice(10, 13)))
+FEET_GROUPS = (("feet position", slice(0, 3)), ("feet orientation", slice(3, 7)))
+
+
+def _check_finite(values: np.ndarray, groups: tuple[tuple[str, slice], ...]) -> None:
+    """ValueError naming the first group (columns of the last axis) with a non-finite number."""
+    if np.isfinite(values).all():
+        return
+    for what, columns in groups:
+        if not np.isfinite(values[..., columns]).all():
+            raise ValueError(f"non-finite {what}")
 
 
 def height_map(msg: Float32MultiArray) -> HeightMap:

@@ -10,8 +10,9 @@ walking), and the graph remaps the planner's cmd_vel there.
 
 One tick per control period: with trigger gait_phase (the graph's) a control thread wakes
 on each gait_phase message, the last link of the chain sensors -> estimator -> planner,
-and takes the newest sample of every other input (humanoid_common.control_path); with
-trigger timer, a 100 Hz timer ticks. An input's age is its stamp's age on the node clock,
+and takes the newest sample of every other input (humanoid_common.control_path); it wakes
+on odom too, one planner hop earlier, to convert the estimator's outputs while the planner
+works, so a tick converts only the planner's two; with trigger timer, a 100 Hz timer ticks. An input's age is its stamp's age on the node clock,
 and joint_targets carry the stamp of the period's sensor sample (gait_phase's, which is its
 odom's, which is its IMU sample's), so the bridge sees the whole loop's latency. A chain
 that stops (no gait_phase) is caught by a watchdog that trips to damping naming the input
@@ -51,6 +52,8 @@ MIN_IDLE_PERIOD = 0.01  # s: shortest wait for gait_phase before the stopped cha
 WARN_PERIOD = 1.0  # s: least period between two warnings of one kind
 GATED_CMD_PERIOD = 0.1  # s: policy/cmd_vel is republished this often (and on every change)
 STEPS_WAIT = 0.005  # s: a gait_phase waits this long for the desired_steps of its stamp
+# the estimator's outputs, published feet, joint state, odom (last) each period
+STATE_INPUTS = ("feet", "joint_states", "odom")
 STAMP_SLACK = 1e-6  # s: a header stamp this far before gait_phase's float stamp is the same instant
 
 
@@ -130,8 +133,9 @@ class PolicyNode(ControlPathNode):
         else:
             # no gait_phase for max_input_age: the idle handler trips on the stale input
             idle = max(float(self.get_parameter("max_input_age").value), MIN_IDLE_PERIOD)
-            self.control_loop = TriggerLoop(self, [(self._readers["gait_phase"], self._on_gait_phase)], self.lock,
-                                     "policy", on_idle=self._watchdog, idle_period=idle)
+            triggers = [(self._readers["odom"], self._on_odom), (self._readers["gait_phase"], self._on_gait_phase)]
+            self.control_loop = TriggerLoop(self, triggers, self.lock, "policy", on_idle=self._watchdog,
+                                            idle_period=idle)
         autostart = self.get_parameter("autostart").value
         if autostart in ("stand", "walk"):
             self._change(*self.runtime.request(autostart))
@@ -198,6 +202,15 @@ class PolicyNode(ControlPathNode):
         if asked > max_speed:  # the teleop should know what it got
             self.get_logger().warning(f"cmd_vel ({msg.linear.x:.3g}, {msg.linear.y:.3g}) m/s, {asked:.3g} m/s, "
                                       f"clamped to max_speed {max_speed:g} m/s", throttle_duration_sec=1.0)
+
+    def _on_odom(self, _msg: Any) -> None:
+        """Control thread: the estimator's output of a period, a planner hop before its
+        gait_phase. The state inputs are converted now, while the planner works on the other
+        core, so the tick converts only the planner's two. A planner that stopped leaves
+        odom coming and gait_phase not: the watchdog is looked at here too."""
+        for topic in STATE_INPUTS:
+            self._refresh(topic)
+        self._watchdog()
 
     def _on_gait_phase(self, _msg: Any) -> None:
         """Control thread: the planner's tick (the reader's newest); its desired_steps,
