@@ -73,6 +73,17 @@ def test_missing_input_waits_without_tripping() -> None:
     assert decision.q_des is None and decision.waiting_for == ("feet",) and rt.mode is Mode.WALKING
 
 
+def test_a_stale_trip_names_the_oldest_input_where_the_chain_broke() -> None:
+    """A dead planner: desired_steps and gait_phase 80 ms old; a stalled estimator behind it
+    made odom 60 ms old too. The trip names gait_phase, not odom, the first of INPUTS."""
+    rt, _ = _walking()
+    assert rt.step(_inputs(now=1.0), 1.0).q_des is not None
+    inputs = _inputs(now=1.02)
+    inputs.received.update(desired_steps=1.0, gait_phase=1.0 - 1e-9)
+    decision = rt.step(inputs, 1.08)
+    assert rt.mode is Mode.DAMPING and decision.transition[2].startswith("stale input gait_phase: 80 ms old")
+
+
 @pytest.mark.parametrize(
     ("inputs", "now", "reason"),
     [

@@ -120,7 +120,7 @@ class PolicyRuntime:
                 progress = f"fresh inputs ({self._fresh_ticks} of {self.limits.confirm_ticks})"
                 return Decision(None, waiting_for=(progress,))
         if stale:
-            name, age = stale[0]
+            name, age = max(stale, key=lambda item: item[1])  # the oldest: where the chain broke
             limit_ms = 1e3 * self.limits.max_input_age
             ages = ", ".join(f"{n} {1e3 * (now - received[n]):.0f}" for n in INPUTS)  # which hop stalled
             return self._trip(f"stale input {name}: {1e3 * age:.0f} ms old (limit {limit_ms:.0f} ms; ages ms: {ages})")

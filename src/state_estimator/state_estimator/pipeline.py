@@ -12,6 +12,8 @@ samples queued with an IMU sample first, then the IMU sample):
   stamp, whichever arrives first (inputs.ImuJointPairing); the caller decides how long a
   held IMU sample waits (the node: joint_wait of wall time) and then calls release_held;
 - gait: the newest gait phase stamped strictly before the IMU sample gives the foot trust;
+  the caller may wait for the planner's answer to the last published estimate first
+  (awaited_gait_stamp; the node: gait_wait of wall time, lockstep graphs only);
 - publish grid: the first IMU sample at or after each multiple of 1 / publish_rate gets
   the full update (prediction and leg-kinematics correction) and is published; the
   samples between are predictions only;
@@ -58,6 +60,9 @@ JOINT_JUMP_TOLERANCE = 0.05  # rad
 PUBLISH_SLACK = 0.001  # s
 JOINT_HISTORY = 20  # joint samples kept to pair each IMU sample with its time's
 GAIT_HISTORY = 10  # gait_phase messages kept (100 Hz planner: 0.1 s)
+# gait_phase carries its stamp as a float64 of seconds: on the system clock (1.8e9 s) that
+# resolves about 0.24 us, so stamps this close are the same instant
+GAIT_STAMP_SLACK = 1e-6  # s
 # diagnostics key of a (re)start report: the stamp (repr of the float, exact) of the first
 # IMU sample the filter took; the replay restarts its pipeline at that sample
 START_KEY = "filter_started_at"
@@ -174,6 +179,7 @@ class EstimatorPipeline:
         self._last_imu_stamp: float | None = None
         self._last_imu_now: float | None = None  # `now` at the last accepted IMU sample (watchdog)
         self._last_filtered_stamp: float | None = None  # the IMU sample the filter last took
+        self._last_published_stamp: float | None = None  # the last estimate's (the planner answers each)
         self.next_publish: float | None = None  # s, IMU stamp from which the next estimate is due
         self._started = False  # has the filter taken an IMU sample since the last (re)start?
         self._last_repair_report = -math.inf  # s of `now`
@@ -226,6 +232,19 @@ class EstimatorPipeline:
             out.add(self.release_held(now))
             return out.add(self._propagate(sample))
         return out.add(self._filter_all(self._pairing.add_imu(sample.stamp, sample, now), now))
+
+    def awaited_gait_stamp(self, imu_stamp: float) -> float | None:
+        """The stamp of the planner's gait_phase for the last published estimate, while it has
+        not arrived and an IMU sample stamped imu_stamp would be filtered with an older one;
+        None when nothing is awaited: no estimate published before it, no planner heard from,
+        or the newest gait phase so old that both feet are trusted anyway (a stopped planner
+        is not waited for). The node waits up to gait_wait for it (wall time)."""
+        published, newest = self._last_published_stamp, self._gaits.newest_stamp
+        if published is None or newest is None or published >= imu_stamp:
+            return None
+        if newest >= published - GAIT_STAMP_SLACK or imu_stamp - newest > self.cfg.gait_phase_timeout:
+            return None
+        return published
 
     @property
     def holding(self) -> bool:
@@ -361,6 +380,7 @@ class EstimatorPipeline:
         was = self.state
         out.add(self._set_state("running", "ok", "estimating" if was == "waiting" else f"estimating again after {was}"))
         self.last = est
+        self._last_published_stamp = imu.stamp
         out.published.append(Published(est, imu, joints))
         return out
 
