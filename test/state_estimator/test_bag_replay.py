@@ -139,7 +139,12 @@ def test_offline_reestimation_reproduces_the_recorded_odometry_at_every_stamp(
     assert len(rows) > 300, f"only {len(rows)} stamps compared"  # 1 s standing, 3 s walking at 100 Hz
     travelled = np.ptp(np.array([[float(r["bag_x"]), float(r["bag_y"])] for r in rows]), axis=0)
     assert np.max(travelled) > 0.03, f"the recorded run hardly moved ({travelled} m): nothing to reproduce"
-    assert max(float(r["velocity_difference"]) for r in rows) <= replay.DEFAULT_TOLERANCE
+    differences = [float(r["velocity_difference"]) for r in rows]
+    worst = int(np.argmax(differences))
+    around = "\n".join(f"{r['stamp']}: {float(r['velocity_difference']):.2e} m/s"
+                        for r in rows[max(0, worst - 3):worst + 4])
+    assert differences[worst] <= replay.DEFAULT_TOLERANCE, \
+        f"first compared stamp {rows[0]['stamp']}; around the worst:\n{around}"
 
 
 @pytest.mark.ros
