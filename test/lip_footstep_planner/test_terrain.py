@@ -100,6 +100,24 @@ def test_targets_off_the_grid_or_with_no_flat_cell_in_reach_stay() -> None:
     assert not p.placed.any() and not p.moved.any() and np.isnan(p.height).all()
 
 
+def test_every_placement_reports_the_height_of_the_cell_it_ends_on() -> None:
+    """Batches with and without a moved target (the second skips the search for a cell):
+    each target's height is the map's at its final xy, NaN off the grid or in a gap."""
+    rng = np.random.default_rng(3)
+    h, x0, y0 = grid()
+    h[:, 40:45] = np.nan  # a gap
+    h[:, 70:] = 0.08  # a step
+    terrain = Terrain(HeightMap(h, x0, y0, RES), TerrainConfig(max_shift=0.1))
+    moved_batches = 0
+    for _ in range(200):
+        xy = rng.uniform([-1.2, -0.7], [1.2, 0.7], size=(int(rng.integers(1, 4)), 2))
+        p = terrain.place(xy)
+        moved_batches += bool(p.moved.any())
+        np.testing.assert_array_equal(p.height, terrain.map.height_at(p.xy))
+        np.testing.assert_array_equal(p.xy[~p.moved], xy[~p.moved])
+    assert 0 < moved_batches < 200  # both paths taken
+
+
 def test_place_on_terrain_sets_swing_elevation_and_keeps_the_planner_plan() -> None:
     h, x0, y0 = grid()
     h[:, :] = 0.07  # a raised platform everywhere

@@ -192,6 +192,9 @@ class Terrain:
         on_flat = inside & self.flat[i, j]
         best = self.nearest[i, j]  # (batch, 2)
         moved = inside & ~on_flat & (best[:, 0] >= 0)
+        if not moved.any():  # the usual tick: the cells found above give the heights (planner's hot path)
+            height = np.where(inside, self.map.heights[i, j], np.nan)
+            return Placement(xy=xy.copy(), height=height, moved=moved, placed=on_flat)
         out = np.where(moved[:, None], self.map.cell_centre(best[:, 0], best[:, 1]), xy)
         return Placement(xy=out, height=self.map.height_at(out), moved=moved, placed=on_flat | moved)
 
