@@ -169,13 +169,18 @@ def test_reset_starts_again_at_the_origin_as_a_fresh_pipeline_does() -> None:
     assert p.estimator.updates == 6 + 2
 
 
-def test_gait_phase_is_the_newest_stamped_before_the_imu_sample() -> None:
+def test_gait_phase_is_the_newest_stamped_before_the_imu_sample_and_not_before_the_start() -> None:
     """Right stance at phase 0.25 gives trust [1, 0]; a phase stamped at the IMU instant
-    itself is not used yet (it may come before or after the sample)."""
+    itself is not used yet (it may come before or after the sample). The filter's first
+    sample (10.0) trusts both feet, though a phase stamped before it arrived: a bag that
+    starts at that sample has none, and its replay must give the same."""
     p = pipeline("publish_rate=0.0")
-    fields = {"stamp": 10.0, "phase": 0.25, "step_duration": ROBOT.step_duration, "right_stance": 1.0,
+    fields = {"stamp": 9.99, "phase": 0.25, "step_duration": ROBOT.step_duration, "right_stance": 1.0,
               "left_stance": 0.0}
     p.on_gait_phase(fields)
+    p.on_joints(joints(10.0), now=10.0)
+    assert p.on_imu(imu(10.0), now=10.0).published[0].estimate.trust.tolist() == [1.0, 1.0]
+    p.on_gait_phase({**fields, "stamp": 10.0})
     p.on_gait_phase({**fields, "stamp": 10.01, "phase": 0.75, "right_stance": 0.0, "left_stance": 1.0})
     p.on_joints(joints(10.01), now=10.01)
     out = p.on_imu(imu(10.01), now=10.01)
@@ -202,6 +207,26 @@ def test_the_gait_phase_of_the_last_published_estimate_is_awaited_while_the_plan
     p.on_imu(imu(10.01), now=10.01)  # published at 10.01; the planner then stops
     assert p.awaited_gait_stamp(10.02) == 10.01
     assert p.awaited_gait_stamp(10.0 + 0.2 + 1e-3) is None  # newest gait phase 10.0: stale by then
+
+
+def test_a_bag_that_starts_at_the_filters_first_sample_reproduces_it() -> None:
+    """The live filter heard the planner before its start (10.0); a bag recorded from that
+    sample on has not. Fed the same samples from there, both give the same estimates to the
+    last bit (a walking gait: the trust depends on the phase)."""
+    fields = {"phase": 0.25, "step_duration": ROBOT.step_duration, "right_stance": 1.0, "left_stance": 0.0}
+    live, replayed = pipeline("publish_rate=0.0"), pipeline("publish_rate=0.0")
+    live.on_gait_phase({**fields, "stamp": 9.99})
+    estimates = {id(live): [], id(replayed): []}
+    for k, t in enumerate(stamps(10.0, 20, 0.01)):
+        swing_left = (k // 5) % 2 == 0
+        gait = {**fields, "stamp": t, "phase": (0.25 + 0.1 * k) % 1.0,
+                "right_stance": float(swing_left), "left_stance": float(not swing_left)}
+        for p in (live, replayed):
+            p.on_gait_phase(gait)
+            p.on_joints(joints(t, 0.01 * k), now=t)
+            estimates[id(p)] += [(e.estimate.velocity.tolist(), e.estimate.trust.tolist())
+                                 for e in p.on_imu(imu(t), now=t).published]
+    assert len(estimates[id(live)]) == 20 and estimates[id(live)] == estimates[id(replayed)]
 
 
 @pytest.mark.parametrize("text", ["publish_rate=-1", "imu_timeout=0", "kalman.sensor_velocity=0.0", "nope=1"])

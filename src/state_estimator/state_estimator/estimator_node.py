@@ -28,13 +28,13 @@ Frames and conventions (humanoid_common.contract):
   contact point, toe or heel when the foot rolls) moved by the leg kinematics' offset from
   contact point to sole; orientation = the sole's heading only (yaw quaternion).
 - Base height above the stance foot = odom z - the trusted foot's z (in diagnostics too).
-- Without gait_phase (or its stamp more than gait_phase_timeout before the IMU sample's) both
-  feet are trusted: the robot is assumed standing. A walking robot must run the planner. The
-  phase is advanced from the planner's stamp to each IMU stamp (message times only). The
-  planner stamps its clock's tick, which lands on an IMU stamp in lockstep, and it may arrive
-  before or after that IMU sample: only phases stamped strictly before the sample are used,
-  so the choice does not depend on arrival order and a replayed bag gives the odometry it
-  recorded.
+- Without gait_phase (or its stamp more than gait_phase_timeout before the IMU sample's, or
+  before the filter's (re)start) both feet are trusted: the robot is assumed standing. A
+  walking robot must run the planner. The phase is advanced from the planner's stamp to
+  each IMU stamp (message times only). The planner stamps its clock's tick, which lands on
+  an IMU stamp in lockstep, and it may arrive before or after that IMU sample: only phases
+  stamped strictly before the sample are used, so the choice does not depend on arrival
+  order and a replayed bag gives the odometry it recorded.
 """
 
 from __future__ import annotations

@@ -11,7 +11,9 @@ samples queued with an IMU sample first, then the IMU sample):
 - pairing: each IMU sample due for publishing is filtered with the joint sample of its own
   stamp, whichever arrives first (inputs.ImuJointPairing); the caller decides how long a
   held IMU sample waits (the node: joint_wait of wall time) and then calls release_held;
-- gait: the newest gait phase stamped strictly before the IMU sample gives the foot trust;
+- gait: the newest gait phase stamped strictly before the IMU sample, and not before the
+  filter's (re)start, gives the foot trust (so the first sample of a start trusts both feet:
+  a bag that starts there holds no gait phase before it, and its replay must match);
   the caller may wait for the planner's answer to the last published estimate first
   (awaited_gait_stamp; the node: gait_wait of wall time, lockstep graphs only);
 - publish grid: the first IMU sample at or after each multiple of 1 / publish_rate gets
@@ -182,6 +184,9 @@ class EstimatorPipeline:
         self._last_published_stamp: float | None = None  # the last estimate's (the planner answers each)
         self.next_publish: float | None = None  # s, IMU stamp from which the next estimate is due
         self._started = False  # has the filter taken an IMU sample since the last (re)start?
+        # stamp of that sample: a gait phase stamped before it is not used (a replay of a bag
+        # that starts there has none, and the live filter must see what the replay sees)
+        self._gait_floor = -math.inf
         self._last_repair_report = -math.inf  # s of `now`
 
     @classmethod
@@ -277,7 +282,8 @@ class EstimatorPipeline:
 
     def reset(self) -> Output:
         """Start again as at start-up, at the odom origin, from the next IMU sample. The joint
-        and gait histories stay: they are the messages that arrived, as a replay has them."""
+        and gait histories stay (they are the messages that arrived, as a replay has them);
+        gait phases stamped before that sample are not used."""
         self._restart(keep_position=False)
         return Output(reports=[Report("ok", "reset requested: re-initialising at the next IMU sample",
                                       {"state": self.state})])
@@ -294,6 +300,7 @@ class EstimatorPipeline:
         if self._started:
             return Output()
         self._started = True
+        self._gait_floor = stamp
         return Output(reports=[Report("ok", f"filter started at the IMU sample stamped {stamp:.6f} s",
                                       {START_KEY: repr(stamp), "state": self.state})])
 
@@ -326,6 +333,8 @@ class EstimatorPipeline:
         """Schedule trust from the newest gait phase stamped before the IMU sample, or both
         feet (standing fallback)."""
         gait = self._gaits.before(imu_stamp)
+        if gait is not None and gait[0] < self._gait_floor - GAIT_STAMP_SLACK:
+            gait = None  # from before the filter's (re)start
         trust = schedule_trust(None if gait is None else gait[1], imu_stamp, self.cfg.gait_phase_timeout,
                                self.cfg.gait_phase_max_extrapolation, self.cfg.trust_window, self.cfg.step_duration)
         if trust is None:
