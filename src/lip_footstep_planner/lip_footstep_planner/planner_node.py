@@ -1,8 +1,9 @@
 """The footstep planner node (`ros2 run lip_footstep_planner footstep_planner`).
 
 Subscribes cmd_vel, odom and feet (from the estimator) and, optionally, the latched
-height_map; publishes desired_steps, planner/markers and gait_phase (in that order, so a
-policy triggered by gait_phase sees the matching steps) and diagnostics on every state change.
+height_map; publishes desired_steps, gait_phase and planner/markers (in that order, so a
+policy triggered by gait_phase sees the matching steps, and the markers wait until the
+control path has what it needs) and diagnostics on every state change.
 
 States: "waiting" (no valid odom+feet yet), "walking" (planning), "stale" (odom or feet
 older than odom_timeout: nothing is published but diagnostics). The gait clock starts
@@ -311,7 +312,7 @@ class PlannerNode(ControlPathNode):
         self._publish(now, gait, plan, command)
 
     def _publish(self, now: float, gait: GaitState, plan: StepPlan, command: np.ndarray) -> None:
-        """desired_steps, then markers, then gait_phase (the policy's trigger) last, stamped now (s)."""
+        """desired_steps, then gait_phase (the policy's trigger), stamped now (s); then the markers."""
         targets, headings = plan.targets[0], plan.headings[0]
         poses = (wire.yaw_pose(targets[k], float(headings[k])) for k in range(len(contract.FEET)))
         stamp = wire.stamp_fields(now)
@@ -319,15 +320,6 @@ class PlannerNode(ControlPathNode):
         self.pub_steps.publish(self._steps_encoder.encode(*stamp, *poses))
         self.published.counts.add("desired_steps", stamp_ns)
         swing = int(gait.swing_foot[0])
-        assert self.base is not None
-        if now >= self._next_markers and self.pub_markers.get_subscription_count() > 0:
-            self._next_markers = now + 1.0 / MARKER_RATE
-            marks = ros_convert.markers(targets, headings, swing, plan.final_icp[0],
-                                        float(targets[1 - swing, 2]), self.base.com, command)
-            stamp = Time(nanoseconds=round(now * 1e9)).to_msg()
-            for m in marks.markers:
-                m.header.stamp, m.header.frame_id = stamp, self.frame_id
-            self.pub_markers.publish(marks)
         stance = gait.stance_mask[0]
         values = {
             "stamp": now, "phase": gait.phase[0], "contact_schedule": gait.contact[0], "swing_foot": swing,
@@ -336,6 +328,21 @@ class PlannerNode(ControlPathNode):
         }
         self.pub_phase.publish(self._phase_encoder.encode(contract.encode_gait_phase(values)))
         self.published.counts.add("gait_phase", stamp_ns)
+        self._publish_markers(now, plan, swing, command)  # after the policy's trigger: off the control path
+
+    def _publish_markers(self, now: float, plan: StepPlan, swing: int, command: np.ndarray) -> None:
+        """RViz markers at MARKER_RATE, only while someone subscribes."""
+        if now < self._next_markers or self.pub_markers.get_subscription_count() == 0:
+            return
+        assert self.base is not None
+        self._next_markers = now + 1.0 / MARKER_RATE
+        targets, headings = plan.targets[0], plan.headings[0]
+        marks = ros_convert.markers(targets, headings, swing, plan.final_icp[0], float(targets[1 - swing, 2]),
+                                    self.base.com, command)
+        stamp = Time(nanoseconds=round(now * 1e9)).to_msg()
+        for m in marks.markers:
+            m.header.stamp, m.header.frame_id = stamp, self.frame_id
+        self.pub_markers.publish(marks)
 
     def close(self) -> None:
         """Stop the control thread, then log the final counts (nothing is published after it)."""

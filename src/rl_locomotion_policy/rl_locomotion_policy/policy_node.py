@@ -288,7 +288,6 @@ class PolicyNode(ControlPathNode):
     def _tick(self) -> None:
         now = self._now()
         self._last_tick = now
-        self._publish_gated_command(now)
         self._assemble()
         decision = self.runtime.step(self.inputs, now)
         if decision.transition:
@@ -306,6 +305,7 @@ class PolicyNode(ControlPathNode):
             stamp = wire.stamp_fields(self.inputs.received["gait_phase"])
             self.pub_targets.publish(self._targets_encoder.encode(*stamp, decision.q_des))
             self.published.counts.add("joint_targets", stamp[0] * 1_000_000_000 + stamp[1])
+        self._publish_gated_command(now)  # after the targets: off the control path, with this tick's mode
 
     def close(self) -> None:
         """Stop the control thread, then log the final count (nothing is published after it)."""
