@@ -50,3 +50,32 @@ def test_a_base_twist_beyond_a_walking_or_falling_robot_is_refused_naming_it() -
         contract.check_base_twist((3.0, 4.0, 1.0), (0.0, 0.0, 0.0))
     with pytest.raises(ValueError, match=r"implausible base angular rate 20\.1 rad/s"):
         contract.check_base_twist((0.0, 0.0, 0.0), (20.1, 0.0, 0.0))
+
+
+def _joint_message(names: list[str], position: list[float]) -> object:
+    from types import SimpleNamespace
+
+    return SimpleNamespace(name=names, position=position)
+
+
+def test_joint_vector_maps_by_name_in_or_out_of_order_and_names_what_is_wrong() -> None:
+    import numpy as np
+
+    index_of = {"a": 0, "b": 1, "c": 2}
+    in_order = contract.joint_vector(_joint_message(["a", "b", "c"], [1.0, 2.0, 3.0]), "position", index_of, 3)
+    shuffled = contract.joint_vector(_joint_message(["c", "a", "b"], [3.0, 1.0, 2.0]), "position", index_of, 3)
+    assert in_order.tolist() == shuffled.tolist() == [1.0, 2.0, 3.0]
+    source = np.array([1.0, 2.0, 3.0])
+    out = contract.joint_vector(_joint_message(["a", "b", "c"], source), "position", index_of, 3)
+    out[0] = 9.0
+    assert source[0] == 1.0  # a copy, not a view of the message
+    for names, values, said in [
+        (["a", "b", "c"], [1.0, math.nan, 3.0], r"missing or NaN joint value\(s\) for \['b'\]"),
+        (["a", "b", "c"], [1.0, math.inf, 3.0], "non-finite position value"),
+        (["a", "b"], [1.0, 2.0], r"missing or NaN joint value\(s\) for \['c'\]"),
+        (["a", "b", "x"], [1.0, 2.0, 3.0], r"unknown joint name\(s\) \['x'\]"),
+        (["a", "b", "c"], [1.0, 2.0], "position has 2 values for 3 names"),
+        (["a", "a", "c"], [1.0, 2.0, 3.0], "duplicate joint names"),
+    ]:
+        with pytest.raises(ValueError, match=said):
+            contract.joint_vector(_joint_message(names, values), "position", index_of, 3)

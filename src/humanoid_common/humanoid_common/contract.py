@@ -181,6 +181,11 @@ def joint_vector(
     length differs from the names, or a non-finite value.
     """
     values: Sequence[float] = getattr(msg, field)
+    names = msg.name
+    if len(values) == size == len(names) and all(index_of.get(n) == i for i, n in enumerate(names)):
+        out = np.array(values, dtype=np.float64)  # already in joint order: the chain's every sample
+        if np.isfinite(out).all():
+            return out  # else the checks below name what is wrong
     if len(values) != len(msg.name):
         raise ValueError(f"{field} has {len(values)} values for {len(msg.name)} names")
     index = [index_of.get(name, -1) for name in msg.name]
