@@ -60,8 +60,8 @@ nodes:
     params: [state_estimator.yaml]
     state_source: estimator
     # the sensors of a lockstep period come with its /clock, which may reach this node a
-    # period or two after them; gait_wait: see config/state_estimator.yaml
-    parameters: {max_stamp_lead: 0.1, gait_wait: 0.1}
+    # period or two after them
+    parameters: {max_stamp_lead: 0.1}
   - name: footstep_planner
     package: lip_footstep_planner
     executable: footstep_planner

@@ -17,14 +17,6 @@
     # reproduce the run.
     # A simulator publishes both together, a hardware bridge within a bus cycle (~1 ms).
     joint_wait: 0.005
-    # An IMU sample that arrives before the planner's gait_phase for the last published odom
-    # waits this long (wall clock) for it, then takes the newest it has. On the wall clock
-    # nothing waits (0): the gait phase 10 ms older, extrapolated, gives the same trust but at
-    # a step boundary. In lockstep a held robot's simulator advances on its own timer, and a
-    # loaded machine can deliver the next IMU sample before the planner's answer to the last:
-    # waiting keeps the trust a function of the messages, so a replay reproduces the run
-    # (graph_demo.yaml sets it).
-    gait_wait: 0.0
     # odom and feet go out once per control period (the planner and the policy tick at
     # 100 Hz): filtering every 500 Hz sample but publishing each would wake both consumers
     # five times per tick for nothing. 0 publishes every IMU sample.

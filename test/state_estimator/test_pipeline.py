@@ -188,27 +188,6 @@ def test_gait_phase_is_the_newest_stamped_before_the_imu_sample_and_not_before_t
     assert p.on_gait_phase({**fields, "stamp": math.nan}).rejects[0].reason == "non_finite"
 
 
-def test_the_gait_phase_of_the_last_published_estimate_is_awaited_while_the_planner_is_live() -> None:
-    """At 100 Hz each estimate gets the planner's gait phase of its stamp: the next IMU sample
-    awaits it; once it came, or the newest is older than gait_phase_timeout (0.2 s: a stopped
-    planner), nothing is awaited; nor before any gait phase (no planner)."""
-    p = pipeline()
-    fields = {"stamp": 10.0, "phase": 0.25, "step_duration": ROBOT.step_duration, "right_stance": 1.0,
-              "left_stance": 0.0}
-    p.on_joints(joints(10.0), now=10.0)
-    p.on_imu(imu(10.0), now=10.0)  # published at 10.0
-    assert p.awaited_gait_stamp(10.01) is None  # no planner heard from
-    p.on_gait_phase({**fields, "stamp": 9.99})
-    assert p.awaited_gait_stamp(10.0) is None  # not after the published estimate
-    assert p.awaited_gait_stamp(10.01) == 10.0
-    p.on_gait_phase({**fields, "stamp": 10.0})
-    assert p.awaited_gait_stamp(10.01) is None
-    p.on_joints(joints(10.01), now=10.01)
-    p.on_imu(imu(10.01), now=10.01)  # published at 10.01; the planner then stops
-    assert p.awaited_gait_stamp(10.02) == 10.01
-    assert p.awaited_gait_stamp(10.0 + 0.2 + 1e-3) is None  # newest gait phase 10.0: stale by then
-
-
 def test_a_bag_that_starts_at_the_filters_first_sample_reproduces_it() -> None:
     """The live filter heard the planner before its start (10.0); a bag recorded from that
     sample on has not. Fed the same samples from there, both give the same estimates to the

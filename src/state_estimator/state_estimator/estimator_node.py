@@ -4,9 +4,8 @@ Subscribes imu/data (one filter step per sample: a full update on each sample du
 publishing, paired with the joint sample of its stamp, waiting up to joint_wait of wall
 time for it, see inputs.ImuJointPairing; a prediction only on the samples between),
 joint_states (mapped by name) and gait_phase (the newest stamped before the IMU
-sample; with gait_wait, lockstep, after waiting for the planner's answer to the last odom);
-publishes feet, estimator/joint_states (the joint sample it fused: the policy's joint state
-at the control rate) and odom (the planner's trigger, last) at publish_rate,
+sample); publishes feet, estimator/joint_states (the joint sample it fused: the policy's
+joint state at the control rate) and odom (the planner's trigger, last) at publish_rate,
 stamped with the IMU sample they estimate, and diagnostics; serves estimator/reset.
 Control path (humanoid_common.control_path): a thread wakes on the IMU samples and takes
 the joint and gait samples that came with them (on the wall clock, the samples between
@@ -143,7 +142,6 @@ class StateEstimatorNode(ControlPathNode):
         # gait_phase and joint_states before imu/data: context that came with an IMU sample
         # is taken before it (docs/rosbags.md)
         self._gait_reader = SampleReader(self, "gait_phase", depth=GAIT_HISTORY)
-        self._planner_answers = True  # false from a gait_wait that ran out to the next gait_phase
         self._joint_reader = SampleReader(self, "joint_states", depth=SENSOR_QUEUE)
         imu_reader = SampleReader(self, "imu/data", depth=SENSOR_QUEUE)
         self.create_service(Trigger, "estimator/reset", locked(self.lock, self._on_reset))
@@ -202,7 +200,6 @@ class StateEstimatorNode(ControlPathNode):
 
     # --- control thread ----------------------------------------------------------------------
     def _take_gait_phase(self, msg: Any) -> None:
-        self._planner_answers = True
         try:
             fields = gait_phase_fields(msg)
         except ValueError as err:
@@ -227,9 +224,7 @@ class StateEstimatorNode(ControlPathNode):
             self._take_gait_phase(gait)
         for joints in self._joint_reader.take_all():
             self._take_joints(joints)
-        sample = imu_sample(msg)
-        self._await_gait_phase(sample.stamp)
-        self._emit(self.pipeline.on_imu(sample, self._now()))
+        self._emit(self.pipeline.on_imu(imu_sample(msg), self._now()))
         deadline = self._steady_now() + self._p["joint_wait"]
         while self.pipeline.holding:
             remaining = deadline - self._steady_now()
@@ -239,21 +234,6 @@ class StateEstimatorNode(ControlPathNode):
                 self._take_joints(joints)
         self._emit(self.pipeline.release_held(self._now()))
         self._batch_until_due()
-
-    def _await_gait_phase(self, imu_stamp: float) -> None:
-        """Wait up to gait_wait (wall time) for the planner's gait_phase of the last published
-        odom, so the IMU sample's foot trust does not depend on which came first (lockstep)."""
-        wait = self._p["gait_wait"]
-        if wait <= 0.0 or not self._planner_answers:
-            return
-        deadline = self._steady_now() + wait
-        while self.pipeline.awaited_gait_stamp(imu_stamp) is not None:
-            remaining = deadline - self._steady_now()
-            if remaining <= 0.0 or not self._gait_reader.wait(remaining):
-                self._planner_answers = False  # a dead planner stalls one sample, not each
-                return
-            for gait in self._gait_reader.take_all():
-                self._take_gait_phase(gait)
 
     def _batch_until_due(self) -> None:
         """Sleep the control thread until just before the next publish is due (wall clock only)."""

@@ -18,7 +18,6 @@ NODE_PARAMETERS: dict[str, float] = {
     "imu_timeout": 0.05,
     "joint_timeout": 0.05,
     "joint_wait": 0.005,
-    "gait_wait": 0.0,
     "publish_rate": 100.0,
     "gait_phase_timeout": 0.2,
     "gait_phase_max_extrapolation": 0.05,
@@ -41,7 +40,6 @@ DESCRIPTIONS: dict[str, tuple[str, float | None]] = {
     "imu_timeout": ("s without an IMU sample: stop publishing, diagnostics ERROR, re-initialise on return", 0.0),
     "joint_timeout": ("s: joint_states stamped further behind the IMU sample are not used (nothing published)", 0.0),
     "joint_wait": ("s of wall time an IMU sample waits for the joint sample of its stamp", 0.0),
-    "gait_wait": ("s of wall time an IMU sample waits for the gait_phase of the last odom (0: none)", 0.0),
     "publish_rate": ("Hz of odom, feet and estimator/joint_states (0: every IMU sample)", 0.0),
     "gait_phase_timeout": ("s: an older gait_phase is ignored and both feet are trusted (standing)", 0.0),
     "gait_phase_max_extrapolation": ("s the gait phase is extrapolated past the planner's message at most", 0.0),
@@ -74,7 +72,7 @@ POSITIVE = ("imu_timeout", "joint_timeout", "joint_wait", "gait_phase_timeout", 
             "orientation_variance", "angular_velocity_variance", "contact_blend_width", "max_orientation_rate",
             "max_joint_rate")
 # parameter: what its 0 means
-NON_NEGATIVE = {"publish_rate": "every IMU sample", "gait_wait": "no wait", "max_stamp_age": "no stamp age check",
+NON_NEGATIVE = {"publish_rate": "every IMU sample", "max_stamp_age": "no stamp age check",
                 "max_stamp_lead": "no sample ahead of the clock",
                 "gait_phase_max_extrapolation": "no extrapolation"}
 

@@ -14,8 +14,6 @@ samples queued with an IMU sample first, then the IMU sample):
 - gait: the newest gait phase stamped strictly before the IMU sample, and not before the
   filter's (re)start, gives the foot trust (so the first sample of a start trusts both feet:
   a bag that starts there holds no gait phase before it, and its replay must match);
-  the caller may wait for the planner's answer to the last published estimate first
-  (awaited_gait_stamp; the node: gait_wait of wall time, lockstep graphs only);
 - publish grid: the first IMU sample at or after each multiple of 1 / publish_rate gets
   the full update (prediction and leg-kinematics correction) and is published; the
   samples between are predictions only;
@@ -181,7 +179,6 @@ class EstimatorPipeline:
         self._last_imu_stamp: float | None = None
         self._last_imu_now: float | None = None  # `now` at the last accepted IMU sample (watchdog)
         self._last_filtered_stamp: float | None = None  # the IMU sample the filter last took
-        self._last_published_stamp: float | None = None  # the last estimate's (the planner answers each)
         self.next_publish: float | None = None  # s, IMU stamp from which the next estimate is due
         self._started = False  # has the filter taken an IMU sample since the last (re)start?
         # stamp of that sample: a gait phase stamped before it is not used (a replay of a bag
@@ -237,19 +234,6 @@ class EstimatorPipeline:
             out.add(self.release_held(now))
             return out.add(self._propagate(sample))
         return out.add(self._filter_all(self._pairing.add_imu(sample.stamp, sample, now), now))
-
-    def awaited_gait_stamp(self, imu_stamp: float) -> float | None:
-        """The stamp of the planner's gait_phase for the last published estimate, while it has
-        not arrived and an IMU sample stamped imu_stamp would be filtered with an older one;
-        None when nothing is awaited: no estimate published before it, no planner heard from,
-        or the newest gait phase so old that both feet are trusted anyway (a stopped planner
-        is not waited for). The node waits up to gait_wait for it (wall time)."""
-        published, newest = self._last_published_stamp, self._gaits.newest_stamp
-        if published is None or newest is None or published >= imu_stamp:
-            return None
-        if newest >= published - GAIT_STAMP_SLACK or imu_stamp - newest > self.cfg.gait_phase_timeout:
-            return None
-        return published
 
     @property
     def holding(self) -> bool:
@@ -389,7 +373,6 @@ class EstimatorPipeline:
         was = self.state
         out.add(self._set_state("running", "ok", "estimating" if was == "waiting" else f"estimating again after {was}"))
         self.last = est
-        self._last_published_stamp = imu.stamp
         out.published.append(Published(est, imu, joints))
         return out
 
