@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from humanoid_common.realtime_run import command_at, run_graph, walk_script
+from humanoid_common.realtime_run import MAX_EVENTS_LISTED, RunReport, command_at, run_graph, walk_script
 from humanoid_common.testing import next_domain_id
 
 WALK_POLICY = Path(__file__).resolve().parents[2] / "src/rl_locomotion_policy/policies/walk/policy.pt"
@@ -23,6 +23,15 @@ def test_walk_script_stands_walks_turns_left_and_stops() -> None:
     assert math.hypot(vx, vy) == pytest.approx(0.5) and math.atan2(vy, vx) == pytest.approx(math.pi / 2)
     assert command_at(script, 59.0) == (0.0, 0.0)
     assert [s.start for s in walk_script(20.0)] == pytest.approx([s.start / 3 for s in script])
+
+
+def test_a_report_lists_the_windows_warnings_after_its_trips_and_counts_the_rest() -> None:
+    events = [f"{k:6.2f} s state_estimator: no valid imu/data for 63 ms: not publishing" for k in range(25)]
+    lines = RunReport(seconds=30.0, targets=2031, trips=["policy: walking -> damping: stale input"],
+                      events=events).lines()
+    assert lines[0].startswith("window 30.0 s: 2031 joint_targets = 67.7 Hz; trips 1: policy: walking -> damping")
+    assert lines[1:MAX_EVENTS_LISTED + 1] == [f"  event {e}" for e in events[:MAX_EVENTS_LISTED]]
+    assert lines[MAX_EVENTS_LISTED + 1] == f"  ... {25 - MAX_EVENTS_LISTED} more events"
 
 
 @pytest.mark.ros

@@ -42,6 +42,7 @@ CLK_TCK = os.sysconf("SC_CLK_TCK")
 PROBE_PERIOD = 0.05  # s between the probe's passes over its readers
 READER_DEPTH = 400  # messages a probe reader keeps between passes (100 Hz x PROBE_PERIOD, with room)
 START_TIMEOUT = 120.0  # s for the graph to start and the robot to be released
+MAX_EVENTS_LISTED = 20  # warnings and errors a report lists (it counts the rest)
 
 
 @dataclass(frozen=True)
@@ -89,6 +90,9 @@ class RunReport:
     seconds: float = 0.0  # measured window, wall s
     targets: int = 0  # joint_targets written in the window
     trips: list[str] = field(default_factory=list)  # damping, falls, stale-input trips (diagnostics)
+    # the other warnings and errors on diagnostics in the window, with their time into it (s):
+    # which node saw what first, when a trip's cause is upstream of the node that tripped
+    events: list[str] = field(default_factory=list)
     fell: bool = False
     distance: float = 0.0  # m, odom x-y path length in the window
     hops: dict[str, HopTimes] = field(default_factory=dict)
@@ -107,6 +111,9 @@ class RunReport:
         out = [f"window {self.seconds:.1f} s: {self.targets} joint_targets = {self.tick_rate:.1f} Hz; "
                f"trips {len(self.trips)}{': ' + '; '.join(self.trips) if self.trips else ''}; "
                f"fell {self.fell}; odom path {self.distance:.2f} m"]
+        out += [f"  event {e}" for e in self.events[:MAX_EVENTS_LISTED]]
+        if len(self.events) > MAX_EVENTS_LISTED:
+            out.append(f"  ... {len(self.events) - MAX_EVENTS_LISTED} more events")
         for name, hop in self.hops.items():
             out.append(f"{name:<44} {hop.summary()}")
         for name, share in self.cpu.items():
@@ -155,6 +162,8 @@ class _Probe:
         self.cmd = node.create_publisher(Twist, "cmd_vel", ros_io.writer_qos("cmd_vel"))
         self.twist = Twist
         self._error_level = DiagnosticStatus.ERROR  # a motor_bridge error while starting (a fault) ends the run
+        self._event_levels = (DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
+        self.window_start = 0.0  # time.monotonic() at the window's start
         # reliable: the probe counts every message, so it must not lose one the writers would resend
         self.readers = {t: SampleReader(node, t, depth=READER_DEPTH, reliable=True)
                         for t in ("odom", "gait_phase", "joint_targets")}
@@ -193,6 +202,8 @@ class _Probe:
                 pass  # the periodic rate and bus timing reports, not events
             elif "-> damping" in status.message or status.message.startswith(("fallen", "damping")):
                 self.report.trips.append(text)
+            elif status.level in self._event_levels:
+                self.report.events.append(f"{time.monotonic() - self.window_start:6.2f} s {text}")
             if status.message.startswith("fallen"):
                 self.report.fell = True
             if "target_age_median_ms" in values:
@@ -301,7 +312,7 @@ def run_graph(domain_id: int, seconds: float, launch_args: Sequence[str] = (), l
         pids = node_pids(log)
         cpu0 = {n: cpu_seconds(p) for n, p in pids.items()}
         probe.counting = True
-        start = time.monotonic()
+        start = probe.window_start = time.monotonic()
         while (t := time.monotonic() - start) < seconds:
             probe.send(command_at(script, t))
             probe.ros.spin_for(PROBE_PERIOD)
