@@ -3,11 +3,12 @@
 
 Starts `launch_graph` (config/graph.yaml; `--bridge can` for the CAN path), waits for the
 release, drives humanoid_common.realtime_run.walk_script (stand, 0.5 m/s, 1.0 m/s, a turn,
-stop) and prints: the policy's tick rate (joint_targets per second), damping trips (and the window's other warnings and errors, as events) and
-falls, the latency of each hop (sensor -> estimator -> planner -> policy, from the stamps
-the chain carries and the middleware's write times; see realtime_run's docstring), the
-bridge's receipt of the targets (its diagnostics), each node's CPU share of one core and
-the load average. Nothing else should run beside it.
+stop) and prints: the policy's tick rate (joint_targets per second), damping trips and
+falls (and the window's other warnings and errors, as events), the latency of each hop
+(sensor -> estimator -> planner -> policy, from the stamps the chain carries and the
+middleware's write times; see realtime_run's docstring), the bridge's receipt of the
+targets (its diagnostics), each node's CPU share of one core and the load average.
+Nothing else should run beside it.
 
 Usage:  source scripts/env.sh && python scripts/bench_closed_loop.py [--seconds 60] [--bridge can] [--runs 1]
         [--single-process]
