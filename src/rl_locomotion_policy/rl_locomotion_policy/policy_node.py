@@ -15,10 +15,9 @@ on odom too, one planner hop earlier, to convert the estimator's outputs while t
 works, so a tick converts only the planner's two; with trigger timer, a 100 Hz timer
 ticks. An input's age is its stamp's age on the node clock, and joint_targets carry the
 stamp of the period's sensor sample (gait_phase's, which is its odom's, which is its IMU
-sample's), so the bridge sees the whole loop's latency. A chain
-that stops (no gait_phase) is caught by a watchdog that trips to damping naming the input
-that went stale; before the first targets go out, missing or old inputs are waited for
-and named in the log once a second.
+sample's), so the bridge sees the whole loop's latency. A chain that stops (no gait_phase)
+is caught by a watchdog that trips to damping naming the oldest input; before the first
+targets go out, missing or old inputs are waited for and named in the log once a second.
 """
 
 from __future__ import annotations
