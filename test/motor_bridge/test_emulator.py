@@ -160,3 +160,34 @@ def test_paced_loop_steps_one_bridge_period_per_complete_cycle_and_idles_forward
         thread.join(timeout=1.0)
         for bus in [*host.values(), *served.values()]:
             bus.shutdown()
+
+
+def test_the_emulator_loop_blocks_every_pass_even_when_far_behind(virtual_map, monkeypatch) -> None:
+    """30 ms behind the wall clock (a busy machine), the loop steps one dt per pass and waits
+    at least EMULATOR_MIN_WAIT each time: under SCHED_FIFO a loop that caught up without
+    blocking held its core from every other thread of the graph."""
+    import threading
+
+    from motor_bridge import runner
+
+    mmap = virtual_map(load_motor_map(robot=load_robot_config()))
+    served = {n: open_bus(b, mirrored=True) for n, b in mmap.buses.items()}
+    clock = [100.0]
+    loop = EmulatorLoop(MotorEmulator.with_rotors(mmap), served, clock=lambda: clock[0])
+    stop = threading.Event()
+    waits: list[float] = []
+
+    def wait(_buses: object, timeout: float) -> None:
+        waits.append(timeout)
+        clock[0] += timeout + (0.030 if len(waits) == 1 else 0.0)  # the first wait: a 30 ms stall
+        if len(waits) == 200:
+            stop.set()
+
+    monkeypatch.setattr(runner, "wait_readable", wait)
+    try:
+        loop.run(stop)
+    finally:
+        for bus in served.values():
+            bus.shutdown()
+    assert min(waits) >= runner.EMULATOR_MIN_WAIT
+    assert loop.steps <= len(waits) + 1  # one step per pass at most

@@ -192,6 +192,11 @@ class Pacing:
     idle_steps: int  # one policy period, as the internal-PD lockstep advances a held robot
 
 
+# s the emulator thread waits per pass at least (frames arriving end the wait early): behind
+# the wall clock it steps at most one dt per pass instead of replaying its backlog at once
+EMULATOR_MIN_WAIT = 0.0002
+
+
 class EmulatorLoop:
     """Serves emulated motors: answers each frame at once, steps the shafts at a fixed dt."""
 
@@ -252,7 +257,9 @@ class EmulatorLoop:
                 if now - next_step > 0.1:  # far behind (machine busy): do not replay the backlog
                     self.dropped_steps += round((now - next_step) / self.dt)
                     next_step = now
-            wait_readable(buses, max(0.0, min(next_step - self.clock(), 0.002)))
+            # always some wait, even when behind: under SCHED_FIFO a thread that catches up
+            # without blocking holds its core from the graph's other threads for as long
+            wait_readable(buses, max(EMULATOR_MIN_WAIT, min(next_step - self.clock(), 0.002)))
 
 
 class PacedEmulatorLoop(EmulatorLoop):
