@@ -31,12 +31,14 @@ class BaseState:
 
 
 def unit_wxyz(q: np.ndarray) -> np.ndarray:
-    """A ROS (x, y, z, w) quaternion as a unit (w, x, y, z); ValueError if it is far from unit length."""
-    norm = float(np.linalg.norm(q))
-    if not 0.5 < norm < 1.5:
-        raise ValueError(f"orientation quaternion has norm {norm:.3g}")
-    x, y, z, w = q
-    return np.array([w, x, y, z]) / norm
+    """ROS (x, y, z, w) quaternions (..., 4) as unit (w, x, y, z); ValueError if one is far
+    from unit length."""
+    q = np.asarray(q, dtype=float)
+    norm = np.linalg.norm(q, axis=-1, keepdims=True)
+    for value in norm.ravel():
+        if not 0.5 < value < 1.5:
+            raise ValueError(f"orientation quaternion has norm {value:.3g}")
+    return q[..., [3, 0, 1, 2]] / norm
 
 
 def yaw_quaternion(yaw: float) -> Quaternion:
@@ -78,13 +80,7 @@ def feet_state(msg: PoseArray, frame_id: str) -> tuple[np.ndarray, np.ndarray]:
                         p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w] for p in msg.poses],
                       dtype=float)
     _check_finite(values, FEET_GROUPS)
-    quats = values[:, 3:]  # (x, y, z, w)
-    norms = np.sqrt(np.einsum("ij,ij->i", quats, quats))
-    for norm in norms:
-        if not 0.5 < norm < 1.5:
-            raise ValueError(f"orientation quaternion has norm {norm:.3g}")
-    x, y, z, w = (quats / norms[:, None]).T
-    return values[:, :3], geometry.yaw_of(np.stack((w, x, y, z), -1))
+    return values[:, :3], geometry.yaw_of(unit_wxyz(values[:, 3:]))
 
 
 # (what, columns) of the numbers base_state and feet_state read, in the order they are checked

@@ -81,7 +81,10 @@ class HeightMap:
 
     def height_at(self, xy: np.ndarray) -> np.ndarray:
         """Terrain height (...) under points xy (..., 2), m: the nearest cell; NaN in a gap or off the grid."""
-        i, j, inside = self.cell_of(xy)
+        return self.cell_heights(*self.cell_of(xy))
+
+    def cell_heights(self, i: np.ndarray, j: np.ndarray, inside: np.ndarray) -> np.ndarray:
+        """Heights of cells (i, j) as cell_of gives them; NaN where not inside (or a gap)."""
         return np.where(inside, self.heights[i, j], np.nan)
 
 
@@ -193,8 +196,7 @@ class Terrain:
         best = self.nearest[i, j]  # (batch, 2)
         moved = inside & ~on_flat & (best[:, 0] >= 0)
         if not moved.any():  # the usual tick: the cells found above give the heights (planner's hot path)
-            height = np.where(inside, self.map.heights[i, j], np.nan)
-            return Placement(xy=xy.copy(), height=height, moved=moved, placed=on_flat)
+            return Placement(xy=xy.copy(), height=self.map.cell_heights(i, j, inside), moved=moved, placed=on_flat)
         out = np.where(moved[:, None], self.map.cell_centre(best[:, 0], best[:, 1]), xy)
         return Placement(xy=out, height=self.map.height_at(out), moved=moved, placed=on_flat | moved)
 

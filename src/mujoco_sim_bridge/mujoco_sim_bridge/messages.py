@@ -80,7 +80,7 @@ def feet_msg(gt: GroundTruth, stamp: Time) -> PoseArray:
 def contacts_msg(gt: GroundTruth, stamp: Time) -> Float64MultiArray:
     """contract.CONTACT_FIELDS: the stamp (s) of the sensor sample, then the right and left
     normal contact force (N)."""
-    msg = Float64MultiArray(data=[stamp.sec + 1e-9 * stamp.nanosec, *(float(v) for v in gt.contact_force)])
+    msg = Float64MultiArray(data=[wire.stamp_to_sec(stamp), *(float(v) for v in gt.contact_force)])
     size = len(contract.CONTACT_FIELDS)
     msg.layout.dim = [MultiArrayDimension(label=contract.CONTACT_LABEL, size=size, stride=size)]
     return msg
