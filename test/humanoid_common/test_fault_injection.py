@@ -43,6 +43,7 @@ FAULT_SPACING = 1.0  # s of sim time between faults
 WALL_SPACING = 1.2  # s
 AFTER_LAST = 2.0  # s of sim time walking after the last fault
 TIMEOUT = 120.0  # wall s for any one wait
+DELIVERY_ATTEMPTS = 5  # injections of one fault at most (see _deliver)
 TILT = math.radians(60.0)
 
 
@@ -148,6 +149,23 @@ def _walk_until(mon: DemoMonitor, until: float) -> None:
         assert mon.spin_until(lambda t=target: (mon.sim_time or 0.0) >= t, TIMEOUT), f"sim time stuck at {now}"
 
 
+def _deliver(fault: Fault, node: NodeProcess, pending: list[Fault], mon: DemoMonitor) -> None:
+    """Inject a fault after the next odom until its node has said its line once more (at
+    most DELIVERY_ATTEMPTS times). A message meant for a tick races the period's chain: sent
+    after the node's tick, the next period's message replaces it unseen (the control path
+    keeps the newest), and the probe reacting to an odom on this 2-core machine sometimes
+    loses that race to the planner's hop."""
+    said = node.log().count(fault.says)
+    for attempt in range(DELIVERY_ATTEMPTS):
+        if attempt:
+            mon.send_command(WALK_SPEED, 0.0)  # before the fault, so a cmd_vel fault is still the last
+        pending.append(fault)
+        # no command of ours meanwhile: a cmd_vel fault is not replaced before the policy takes it
+        assert mon.spin_until(lambda: not pending, TIMEOUT), f"{fault.name} was never sent"
+        if mon.spin_until(lambda: node.log().count(fault.says) > said, 0.5):
+            return
+
+
 @pytest.fixture(scope="module")
 def fault_run(tmp_path_factory: pytest.TempPathFactory) -> FaultRun:
     domain = next_domain_id()
@@ -181,10 +199,7 @@ def fault_run(tmp_path_factory: pytest.TempPathFactory) -> FaultRun:
                 wall_due = time.monotonic() + WALL_SPACING
                 while time.monotonic() < wall_due:
                     _walk_until(mon, (mon.sim_time or 0.0) + 0.1)
-            pending.append(fault)
-            # no command of ours meanwhile: a cmd_vel fault is not replaced before the policy takes it
-            assert mon.spin_until(lambda: not pending, TIMEOUT), f"{fault.name} was never sent"
-            mon.spin_until(lambda: False, 0.2)
+            _deliver(fault, procs[fault.node], pending, mon)
             _walk_until(mon, start + SETTLE + (i + 1) * FAULT_SPACING)
         _walk_until(mon, start + SETTLE + len(FAULTS) * FAULT_SPACING + AFTER_LAST)
         walked_for = (mon.sim_time or 0.0) - start
