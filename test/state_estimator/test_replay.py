@@ -178,3 +178,15 @@ def test_a_bad_parameter_or_bag_exits_2(tmp_path: Path) -> None:
     bag = tmp_path / "bag"
     live_run(bag)
     assert replay.main([str(bag), "-p", "imu_timeout=0"]) == 2
+
+
+def test_a_start_report_from_before_the_bags_first_imu_sample_is_not_replayed_from() -> None:
+    """A recorder that joined late still gets the estimator's earlier reports (0.01 s) but
+    not that filter's samples: the replay starts at the first report whose sample it holds."""
+    from state_estimator.replay import starts_in_bag
+
+    assert starts_in_bag([0.01, 0.22], 0.21) == [0.22]
+    assert starts_in_bag([0.21, 0.5], 0.21) == [0.21, 0.5]
+    assert starts_in_bag([0.01], 0.21) == []
+    assert starts_in_bag([0.01], None) == []
+

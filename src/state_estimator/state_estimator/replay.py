@@ -51,6 +51,7 @@ INPUTS: dict[str, tuple[str, int]] = {
 ODOM = ("/odom", "nav_msgs/msg/Odometry")
 DIAGNOSTICS = ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
 DEFAULT_TOLERANCE = 1e-6  # m/s
+STAMP_TOLERANCE = 1e-9  # s: a start report's stamp and its IMU sample's, as floats
 LISTED = 10  # missing stamps printed at most (the CSV has them all)
 
 
@@ -245,12 +246,22 @@ def start_stamps(rec: Recording, start: float | None) -> tuple[list[float], str]
     """Where the replayed filter (re)starts, and why there."""
     if start is not None:
         return [start, *(t for t in rec.starts if t > start)], "--start"
-    if rec.starts:
-        return rec.starts, "the estimator's start report in the bag"
     first = next((i.stamp for i in rec.inputs if i.topic == "/imu/data"), None)
+    if usable := starts_in_bag(rec.starts, first):
+        return usable, "the estimator's start report in the bag"
     why = ("the bag's first IMU sample: the bag holds no start report, so the recorded filter started before "
            "the bag and the replayed one converges to it from its initial covariance")
     return ([] if first is None else [first]), why
+
+
+def starts_in_bag(starts: list[float], first_imu: float | None) -> list[float]:
+    """The start reports whose filter's first IMU sample the bag holds: a report stamped
+    before the bag's first IMU sample (a recorder that got the estimator's earlier reports,
+    diagnostics being kept for late joiners, but not its first samples) names a filter the
+    bag cannot replay from its start."""
+    if first_imu is None:
+        return []
+    return [t for t in starts if t >= first_imu - STAMP_TOLERANCE]
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -291,6 +302,11 @@ def main(argv: list[str] | None = None) -> int:
     result = compare(replayed, rec.odom, starts[0])
     if args.out is not None:
         write_csv(args.out, replayed, rec.odom)
+    skipped = [t for t in rec.starts if t < starts[0]] if args.start is None else []
+    if skipped:
+        shown = ", ".join(f"{t:.6f}" for t in skipped)
+        print(f"state_estimator_replay: start report(s) at {shown} s skipped: before the bag's first IMU "
+              f"sample, so the bag holds none of that filter's first samples")
     print(f"state_estimator_replay: {args.bag}: filter started at {starts[0]:.6f} s ({why}), "
           f"{len(starts) - 1} restart(s) after; {replay.imu_samples} IMU samples filtered, "
           f"rejected {pipeline.rejects.counts or 'none'}, undecodable messages {rec.undecodable}")
